@@ -1,0 +1,30 @@
+"""hpsnet: acausal component networks for hydraulic power steering systems.
+
+The core (this package) knows ports, variables, parameters, equations, graphs,
+code generation and analyses -- never a particular component.  The component
+library lives in the top-level package ``components``; layouts are TOML files
+(``models/``).
+
+Typical use::
+
+    from hpsnet import load, mechanical
+    cm = mechanical("models/hps_typical.toml")   # compiled, cached
+    M, C, K = cm.matrices()
+"""
+__version__ = "0.1.0"
+
+from .errors import AnalysisError, ModelError  # noqa: E402,F401
+
+
+def load(path):
+    """Load and validate a model file (see :mod:`hpsnet.model`)."""
+    from .model import load as _load
+
+    return _load(path)
+
+
+def mechanical(path, *, use_cache: bool = True):
+    """The compiled mechanical system of a model file (see :mod:`hpsnet.system`)."""
+    from .system import mechanical as _m
+
+    return _m(path, use_cache=use_cache)

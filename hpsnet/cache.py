@@ -1,0 +1,75 @@
+"""A small on-disk cache of derived results, keyed by model text and code version.
+
+A derivation (symbolic assembly, code generation) is stored under
+``sha256(model file text) + sha256(source of hpsnet and the component
+libraries)``, so editing either re-derives, and nothing else does.  Entries are
+pickles written atomically (temporary file + rename).  Location:
+``$HPSNET_CACHE_DIR``, else ``$XDG_CACHE_HOME/hpsnet``, else ``~/.cache/hpsnet``;
+``HPSNET_NO_CACHE=1`` disables it.
+"""
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import pickle
+import tempfile
+from functools import lru_cache
+from pathlib import Path
+
+
+def cache_dir() -> Path:
+    d = os.environ.get("HPSNET_CACHE_DIR")
+    if d:
+        return Path(d)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "hpsnet"
+
+
+def enabled() -> bool:
+    return os.environ.get("HPSNET_NO_CACHE", "") not in ("1", "true", "yes")
+
+
+@lru_cache(maxsize=8)
+def code_version(libraries: tuple[str, ...] = ("components",)) -> str:
+    """Hash of the Python sources of hpsnet and the component libraries."""
+    h = hashlib.sha256()
+    roots = [Path(__file__).parent]
+    for lib in libraries:
+        spec = importlib.util.find_spec(lib)
+        if spec and spec.submodule_search_locations:
+            roots.extend(Path(p) for p in spec.submodule_search_locations)
+    for root in roots:
+        for f in sorted(root.rglob("*.py")):
+            h.update(str(f.relative_to(root)).encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def key(model_text: bytes, libraries: tuple[str, ...] = ("components",)) -> str:
+    return hashlib.sha256(model_text).hexdigest()[:24] + "-" + code_version(libraries)
+
+
+def get(k: str, name: str):
+    if not enabled():
+        return None
+    f = cache_dir() / k / f"{name}.pkl"
+    try:
+        with open(f, "rb") as fh:
+            return pickle.load(fh)
+    except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError):
+        return None
+
+
+def put(k: str, name: str, obj) -> None:
+    if not enabled():
+        return
+    d = cache_dir() / k
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{name}.", suffix=".tmp")
+        with os.fdopen(fd, "wb") as fh:
+            pickle.dump(obj, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, d / f"{name}.pkl")
+    except OSError:
+        pass  # a cache that cannot be written is not an error

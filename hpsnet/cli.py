@@ -1,0 +1,251 @@
+"""The ``hpsnet`` command line.  Every analysis is a subcommand with a readable
+table by default and ``--json`` for machines.  Bad input: a one-line message
+naming the file/component/port/parameter, exit code 2, no traceback."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .errors import ModelError
+from .report import dump_json, table
+
+
+def _progress(enabled: bool):
+    if not enabled:
+        return None
+
+    def say(msg: str) -> None:
+        print(f"[hpsnet] {msg}", file=sys.stderr, flush=True)
+
+    return say
+
+
+# --------------------------------------------------------------------------- matrices
+def cmd_matrices(args) -> int:
+    from .system import mechanical
+
+    cm = mechanical(args.file, use_cache=not args.no_cache)
+    M, C, K = cm.matrices()
+    if args.json:
+        dump_json({"dofs": cm.dofs, "M": M.tolist(), "C": C.tolist(), "K": K.tolist()})
+        return 0
+    import numpy as np
+
+    np.set_printoptions(linewidth=200, precision=4)
+    print(f"{cm.model_name}: {len(cm.dofs)} DOFs ({', '.join(cm.dofs)}), SI units")
+    for name, A in (("M", M), ("C", C), ("K", K)):
+        rows = [[d] + [float(v) for v in A[i]] for i, d in enumerate(cm.dofs)]
+        print()
+        print(table([name] + [str(j + 1) for j in range(len(cm.dofs))], rows))
+    return 0
+
+
+# --------------------------------------------------------------------------- modal
+def cmd_modal(args) -> int:
+    from .modal import analyse
+    from .system import mechanical
+
+    cm = mechanical(args.file, use_cache=not args.no_cache)
+    M, C, K = cm.matrices()
+    modes = analyse(M, C, K, cm.dofs)
+    if args.plot:
+        from .plots import mode_shapes
+
+        mode_shapes(modes, args.plot, title=f"{cm.model_name}: mechanical mode shapes (unit max)")
+    if args.json:
+        dump_json({"modes": modes.as_json()["modes"]})
+        return 0
+    rows = []
+    for k, m in enumerate(modes.as_json()["modes"]):
+        top = sorted(m["energy"].items(), key=lambda kv: -kv[1])[:2]
+        rows.append([k + 1, m["frequency_hz"], m["damped_frequency_hz"], m["damping_ratio"], m["dominant"],
+                     ", ".join(f"{d} {100 * e:.0f}%" for d, e in top)])
+    print(table(["mode", "f [Hz]", "f_damped [Hz]", "zeta", "dominant", "kinetic energy"], rows,
+                title=f"{cm.model_name}: {len(cm.dofs)} DOFs, modes of the mechanical subsystem"))
+    if args.plot:
+        print(f"mode shapes drawn to {args.plot}")
+    return 0
+
+
+# --------------------------------------------------------------------------- equations
+def cmd_equations(args) -> int:
+    from .equations import render
+
+    print(render(args.file, latex=args.latex))
+    return 0
+
+
+# --------------------------------------------------------------------------- sensitivity
+def cmd_sensitivity(args) -> int:
+    import numpy as np
+
+    from .modal import analyse, frequency_sensitivities
+    from .system import mechanical
+
+    cm = mechanical(args.file, use_cache=not args.no_cache)
+    M, C, K = cm.matrices()
+    modes = analyse(M, C, K, cm.dofs)
+    dM, dC, dK = cm.derivatives()
+    df = frequency_sensitivities(modes, dM, dK)
+    f = modes.frequencies_hz
+    p = cm.values
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.where(f[:, None] > 0, df * p[None, :] / f[:, None], 0.0)
+    if args.json:
+        dump_json({
+            "parameters": cm.names,
+            "values": cm.values.tolist(),
+            "modes": [{"frequency_hz": float(f[k]), "dominant": modes.dominant(k),
+                       "df_dp": dict(zip(cm.names, df[k].tolist())),
+                       "normalised": dict(zip(cm.names, rel[k].tolist()))} for k in range(len(f))],
+        })
+        return 0
+    keep = [j for j in range(len(cm.names)) if np.any(np.abs(rel[:, j]) > args.threshold)]
+    print(f"{cm.model_name}: normalised sensitivities (p/f)·∂f/∂p -- a 1 % change of p changes f by this many %;"
+          f" parameters with every |entry| ≤ {args.threshold} omitted ({len(cm.names) - len(keep)} of {len(cm.names)})")
+    chunk = 8
+    for c0 in range(0, len(keep), chunk):
+        cols = keep[c0:c0 + chunk]
+        rows = [[f"{f[k]:.2f} Hz"] + [float(round(rel[k, j], 4)) for j in cols] for k in range(len(f)) if f[k] > 0]
+        print()
+        print(table(["mode"] + [cm.names[j] for j in cols], rows))
+    return 0
+
+
+# --------------------------------------------------------------------------- calibrate
+def _parse_free(spec: str, cm) -> dict:
+    free = {}
+    for item in [s for s in spec.split(",") if s.strip()]:
+        name, _, rng = item.strip().partition("=")
+        j = cm.index(name)
+        v = float(cm.values[j])
+        if rng:
+            try:
+                lo, hi = (float(x) for x in rng.split(":"))
+            except ValueError:
+                raise ModelError(f"--free {item!r}: bounds must be NAME=LO:HI") from None
+        else:
+            lo, hi = v / 10.0, v * 10.0
+        free[name] = (lo, hi)
+    if not free:
+        raise ModelError("--free names no parameter")
+    return free
+
+
+def cmd_calibrate(args) -> int:
+    from .calibrate import calibrate, read_targets, write_model
+    from .system import mechanical
+
+    cm = mechanical(args.file, use_cache=not args.no_cache)
+    targets = read_targets(args.targets, cm.dofs)
+    free = _parse_free(args.free, cm)
+    res = calibrate(cm, targets, free, starts=args.starts, seed=args.seed, progress=_progress(not args.json))
+    if args.out:
+        cmd = f"hpsnet calibrate {args.file} --targets {args.targets} --free {args.free}" + (f" --starts {args.starts}" if args.starts > 1 else "")
+        write_model(args.file, args.out, res.values, {n: cm.units.get(n, "") for n in res.values}, note=f"calibrated: {cmd}")
+    if args.json:
+        dump_json(res.as_json())
+        return 0
+    rows = [[n, res.initial[n], res.values[n], cm.units.get(n, ""), f"{free[n][0]:g}..{free[n][1]:g}"] for n in res.names]
+    print(table(["parameter", "initial", "calibrated", "unit", "bounds"], rows, title="calibrated parameters"))
+    print()
+    rows = [[i + 1, r["target_hz"], r["model_hz"], f"{100 * r['error_rel']:+.4f}%", "/".join(r["target_dominant"]) or "-",
+             r["model_dominant"], "yes" if r["dominant_match"] else "NO"] for i, r in enumerate(res.rows())]
+    print(table(["#", "target [Hz]", "model [Hz]", "error", "target dominant", "model dominant", "match"], rows))
+    j = res.as_json()
+    print(f"\nmax |error| {100 * j['max_error_rel']:.4g} %, dominant DOF matches {j['dominant_matches']}/{j['dominant_targets']}, "
+          f"{res.nfev} evaluations ({res.message})")
+    if args.out:
+        print(f"written {args.out}")
+    return 0
+
+
+# --------------------------------------------------------------------------- components
+def cmd_components(args) -> int:
+    from . import library
+
+    rows = []
+    for name in library.available():
+        cls = library.resolve(name)
+        ports = ", ".join(f"{p}({k.name})" for p, k in cls.ports.items())
+        pars = ", ".join(f"{p}[{s.unit}]" + ("" if s.default is None else "=" + str(s.default)) for p, s in cls.parameters.items())
+        rows.append([name, ports, pars])
+    if args.json:
+        dump_json([{"type": r[0], "ports": r[1], "parameters": r[2]} for r in rows])
+    else:
+        print(table(["type", "ports", "parameters [unit]=default"], rows))
+    return 0
+
+
+def cmd_check(args) -> int:
+    from .system import mechanical
+
+    cm = mechanical(args.file, use_cache=not args.no_cache)
+    print(f"{args.file}: OK -- {len(cm.dofs)} DOFs ({', '.join(cm.dofs)}), {len(cm.names)} parameters"
+          + (f"; condensed massless nodes: {', '.join(cm.condensed)}" if cm.condensed else ""))
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from .bench import run
+
+    res = run(args, progress=_progress(not args.json))
+    if args.json:
+        dump_json(res)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="hpsnet", description="hydraulic power steering networks: modal, frequency-domain and time-domain analysis")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND")
+
+    def add(name, fn, help_, file=True):
+        p = sub.add_parser(name, help=help_, description=help_)
+        if file:
+            p.add_argument("file", help="model file (TOML)")
+        p.add_argument("--json", action="store_true", help="machine-readable output")
+        p.add_argument("--no-cache", action="store_true", help="re-derive even if a cached derivation exists")
+        p.set_defaults(fn=fn)
+        return p
+
+    add("check", cmd_check, "validate a model file and list its DOFs")
+    add("matrices", cmd_matrices, "mass, damping and stiffness matrices at the file's parameter values (SI)")
+    p = add("modal", cmd_modal, "natural frequencies, damping ratios, mode shapes, energy fractions")
+    p.add_argument("--plot", metavar="PATH.png", help="draw the mode shapes")
+    p = add("equations", cmd_equations, "the equations of motion, symbolically, per DOF")
+    p.add_argument("--latex", action="store_true", help="LaTeX instead of plain text")
+    p = add("sensitivity", cmd_sensitivity, "analytic d f_i / d p_j of every mode to every parameter")
+    p.add_argument("--threshold", type=float, default=1e-4, help="hide parameters whose normalised sensitivities are all below this")
+    p = add("calibrate", cmd_calibrate, "fit free parameters so the natural frequencies match targets")
+    p.add_argument("--targets", required=True, metavar="T.json", help="target frequencies (and dominant DOFs)")
+    p.add_argument("--free", required=True, metavar="p1,p2=LO:HI,...", help="parameters to fit, optional bounds (default value/10..value*10)")
+    p.add_argument("--out", metavar="NEW.toml", help="write the calibrated model (comments kept)")
+    p.add_argument("--starts", type=int, default=1, help="multi-start: number of starting points (first = file values)")
+    p.add_argument("--seed", type=int, default=0)
+    add("components", cmd_components, "list the component library", file=False)
+    p = add("bench", cmd_bench, "benchmarks (derivation, modal, generated code vs hand-written)", file=False)
+    p.add_argument("--model", default=None, help="model to benchmark (default: bundled hps_typical)")
+    p.add_argument("--repeat", type=int, default=5)
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    if not getattr(args, "fn", None):
+        ap.print_help()
+        return 2
+    try:
+        return int(args.fn(args) or 0)
+    except ModelError as exc:
+        print(f"hpsnet: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hpsnet: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,63 @@
+"""Resolving component type names (``"rotational.Inertia"``) to classes.
+
+Types are looked up in library packages -- by default the top-level package
+``components`` shipped with hpsnet; a model may add its own packages with
+``[model] libraries = ["mypkg"]``.  The core imports them by name only, so it
+never depends on any particular component.
+"""
+from __future__ import annotations
+
+import difflib
+import importlib
+import inspect
+import pkgutil
+from functools import lru_cache
+
+from .component import Component
+from .errors import ModelError
+
+DEFAULT_LIBRARIES = ("components",)
+
+
+@lru_cache(maxsize=None)
+def _module(package: str, module: str):
+    return importlib.import_module(f"{package}.{module}")
+
+
+@lru_cache(maxsize=None)
+def available(libraries: tuple[str, ...] = DEFAULT_LIBRARIES) -> tuple[str, ...]:
+    """All type names the libraries offer, e.g. ``('rotational.Inertia', ...)``."""
+    names = []
+    for package in libraries:
+        pkg = importlib.import_module(package)
+        for info in pkgutil.iter_modules(pkg.__path__):
+            if info.name.startswith("_"):
+                continue
+            mod = _module(package, info.name)
+            for cname, obj in vars(mod).items():
+                if inspect.isclass(obj) and issubclass(obj, Component) and obj is not Component and obj.__module__ == mod.__name__:
+                    names.append(f"{info.name}.{cname}")
+    return tuple(sorted(names))
+
+
+def resolve(type_name: str, libraries: tuple[str, ...] = DEFAULT_LIBRARIES) -> type[Component]:
+    """The component class for ``type_name``; a ModelError with suggestions if unknown."""
+    if isinstance(type_name, str) and type_name.count(".") == 1:
+        mod_name, cls_name = type_name.split(".")
+        for package in libraries:
+            try:
+                mod = _module(package, mod_name)
+            except ModuleNotFoundError as exc:
+                if exc.name not in (f"{package}.{mod_name}", package):
+                    raise
+                continue
+            cls = getattr(mod, cls_name, None)
+            if inspect.isclass(cls) and issubclass(cls, Component):
+                return cls
+    known = available(libraries)
+    close = difflib.get_close_matches(str(type_name), known, n=3, cutoff=0.5)
+    if not close:  # also try matching the class name alone (user forgot the module)
+        by_cls = {k.split(".")[1].lower(): k for k in known}
+        close = [by_cls[c] for c in difflib.get_close_matches(str(type_name).split(".")[-1].lower(), list(by_cls), n=3, cutoff=0.6)]
+    hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else f"; known types: {', '.join(known)}"
+    raise ModelError(f"unknown component type {type_name!r}{hint}")

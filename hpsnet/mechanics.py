@@ -1,0 +1,336 @@
+"""Symbolic assembly of the mechanical network: M, C, K and the load vector.
+
+From a loaded :class:`~hpsnet.model.Model`:
+
+1. every component writes its equations (port flows, ideal constraints) in
+   node symbols (x, v, a per node);
+2. the node balances r(x, v, a, t) = Σ flows into components = 0 give the
+   node-space matrices M_q = ∂r/∂a, C_q = ∂r/∂v, K_q = ∂r/∂x and the load
+   F_q = −r(0, 0, 0, t) (flows marked ``linear=False`` -- friction -- are kept
+   apart for the time domain);
+3. ideal constraints (transformers, grounds, prescribed motion) G·x = g(t) are
+   solved for as many node coordinates as they fix, preferring nodes without
+   inertia (row reduction with massless columns first): x = T·u + x_p(t).
+   Projecting with Tᵀ (d'Alembert: reactions do no virtual work) gives
+   M = TᵀM_qT, C = TᵀC_qT, K = TᵀK_qT, F = Tᵀ(F_q − K_q x_p − C_q ẋ_p − M_q ẍ_p);
+4. a remaining coordinate with no inertia (e.g. a node between two springs in
+   series) is **condensed statically** when it carries only stiffness -- exact,
+   since such a node has no dynamics of its own; if it carries damping,
+   friction or a load it is **rejected** with a message naming the node,
+   because condensing it would need a frequency-dependent element (the user
+   should add a small inertia or remove the damper).
+
+The remaining coordinates are the DOFs, each named after the inertia/mass
+component on its node (``wheel``) or ``component.internal`` for an internal
+node (``tyre_L.patch``), ordered as those components appear in the file.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from .errors import ModelError
+from .model import Model
+
+
+@dataclass
+class MechanicalSystem:
+    model_name: str
+    dofs: list[str]
+    kinds: list[str]                 # "rot" / "trans" per DOF
+    u: Any                           # sympy column of DOF coordinates
+    ud: Any
+    udd: Any
+    M: Any
+    C: Any
+    K: Any
+    F: Any                           # load vector (in t and parameters)
+    params: list[Any]                # parameter symbols, in model order
+    values: dict[str, float]         # parameter name -> SI value
+    t: Any
+    node_coords: dict[str, Any]      # node id -> expression in u (and t)
+    contributions: dict[str, list[tuple[str, Any]]] = field(default_factory=dict)  # dof -> [(component, flow expr)]
+    nonlinear: Any = None            # projected nonlinear flow vector (friction), in u, ud, t
+    condensed: list[str] = field(default_factory=list)
+
+    def symbol(self, name: str):
+        for p in self.params:
+            if p.name == name:
+                return p
+        raise KeyError(name)
+
+
+def _parse_expression(text: str, allowed: dict[str, Any], where: str):
+    import sympy as sp
+    from sympy.parsing.sympy_parser import parse_expr, standard_transformations, implicit_multiplication_application  # noqa: F401
+
+    local = dict(allowed)
+    for fn in ("sin", "cos", "tan", "exp", "log", "sqrt", "tanh", "Abs", "Min", "Max", "Piecewise", "pi", "Heaviside"):
+        local[fn] = getattr(sp, fn)
+    local["abs"] = sp.Abs
+    local["min"] = sp.Min
+    local["max"] = sp.Max
+    t = allowed["t"]
+    local["ramp"] = lambda t0, t1, y0=0, y1=1: sp.Piecewise((y0, t < t0), (y0 + (y1 - y0) * (t - t0) / (t1 - t0), t < t1), (y1, True))
+    local["step"] = lambda t0, y0=0, y1=1: sp.Piecewise((y0, t < t0), (y1, True))
+    try:
+        expr = parse_expr(text, local_dict=local, transformations=standard_transformations, evaluate=True)
+    except Exception as exc:
+        raise ModelError(f"cannot parse expression {text!r}: {exc.__class__.__name__}: {exc}", where=where) from None
+    if not isinstance(expr, sp.Expr):
+        raise ModelError(f"expression {text!r} is not a scalar expression", where=where)
+    unknown = {s.name for s in expr.free_symbols} - set(allowed)
+    if unknown:
+        raise ModelError(f"expression {text!r} uses unknown name(s) {', '.join(sorted(unknown))}; allowed: t and the model parameters", where=where)
+    return expr
+
+
+def jacobian(vec, syms):
+    """Sparse Jacobian: differentiate each entry only by the symbols it contains."""
+    import sympy as sp
+
+    index = {s: j for j, s in enumerate(syms)}
+    J = sp.zeros(len(vec), len(syms))
+    for i, e in enumerate(vec):
+        for s in e.free_symbols:
+            j = index.get(s)
+            if j is not None:
+                J[i, j] = sp.diff(e, s)
+    return J
+
+
+def param_derivatives(mat, params):
+    """[∂mat/∂p for p in params], differentiating only non-zero entries by their own symbols."""
+    import sympy as sp
+
+    out = [sp.zeros(*mat.shape) for _ in params]
+    index = {p: j for j, p in enumerate(params)}
+    for (i, k), e in mat.todok().items():
+        for s in e.free_symbols:
+            j = index.get(s)
+            if j is not None:
+                out[j][i, k] = sp.diff(e, s)
+    return out
+
+
+def collect(model: Model):
+    """Run every component's equations; return the raw node-space data."""
+    import sympy as sp
+
+    from .component import Equations
+
+    t = sp.Symbol("t")
+    psym = {name: sp.Symbol(name) for name in model.symbols}
+    allowed = dict(psym)
+    allowed["t"] = t
+    node_syms = {nid: (sp.Symbol(nid), sp.Symbol(nid + "'"), sp.Symbol(nid + "''")) for nid in model.nodes}
+    flows: dict[str, list] = {nid: [] for nid in model.nodes}
+    constraints: list[tuple[str, Any]] = []
+    for cname, comp in model.components.items():
+        for pname, pv in model.params[cname].items():
+            where = f"component {cname!r} ({comp.type_name()}): parameter {pname!r}"
+            if pv.expr is not None:
+                val = _parse_expression(pv.expr, allowed, where)
+            elif pv.symbol is not None:
+                val = psym[pv.symbol]
+            else:
+                val = sp.Float(pv.value) if pv.value != int(pv.value) else sp.Integer(int(pv.value))
+            setattr(comp, pname, val)
+        local = {}
+        for pname in comp.ports:
+            local[pname] = model.port_node[(cname, pname)]
+        for iname in comp.internal:
+            local[iname] = model.port_node[(cname, iname)]
+        eq = Equations(comp, local, node_syms, t, sp)
+        try:
+            comp.equations(eq)
+        except ModelError as exc:
+            raise exc.located(file=model.file, where=f"component {cname!r}")
+        for ft in eq.flows:
+            flows[ft.node].append((cname, sp.sympify(ft.expr), ft.linear))
+        for c in eq.constraints:
+            constraints.append((cname, sp.sympify(c)))
+    return t, psym, node_syms, flows, constraints
+
+
+def assemble(model: Model) -> MechanicalSystem:
+    import sympy as sp
+
+    t, psym, node_syms, flows, constraints = collect(model)
+    mech = [nid for nid in model.nodes if model.node_kind[nid].mechanical]
+    if not mech:
+        raise model.error("the model has no mechanical node, hence no degree of freedom")
+    X = sp.Matrix([node_syms[n][0] for n in mech])
+    V = sp.Matrix([node_syms[n][1] for n in mech])
+    A = sp.Matrix([node_syms[n][2] for n in mech])
+    zero = {s: 0 for s in list(X) + list(V) + list(A)}
+    r = sp.Matrix([sum((e for (_, e, lin) in flows[n] if lin), sp.Integer(0)) for n in mech])
+    Mq = jacobian(r, list(A)).xreplace(zero)
+    Cq = jacobian(r, list(V)).xreplace(zero)
+    Kq = jacobian(r, list(X)).xreplace(zero)
+    Fq = -r.xreplace(zero)
+
+    # which nodes carry inertia, and which component gives it
+    carrier: dict[str, str] = {}
+    for i, n in enumerate(mech):
+        if Mq[i, i] != 0:
+            for cname, e, lin in flows[n]:
+                if lin and sp.diff(e, node_syms[n][2]) != 0:
+                    carrier[n] = cname
+                    break
+    if not carrier:
+        raise model.error("the model has no inertia or mass, hence no degree of freedom")
+
+    # ideal constraints among mechanical nodes
+    cons = [(c, e) for (c, e) in constraints if e.free_symbols & set(X)]
+    for c, e in constraints:
+        if not (e.free_symbols & set(X)):
+            raise model.error(f"a constraint of component {c!r} involves no mechanical node: {e}")
+    comp_order = {c: i for i, c in enumerate(model.components)}
+    massless = [i for i, n in enumerate(mech) if n not in carrier]
+    massive = sorted((i for i, n in enumerate(mech) if n in carrier), key=lambda i: -comp_order[carrier[mech[i]]])
+    perm = massless + massive
+    n_all = len(mech)
+    if cons:
+        G = jacobian([e for (_, e) in cons], list(X))
+        if any(g.free_symbols & (set(X) | set(V) | set(A)) for g in G):
+            raise model.error("nonlinear constraints are not supported in linear analysis")
+        g0 = sp.Matrix([-e.xreplace({s: 0 for s in X}) for (_, e) in cons])
+        aug = G[:, perm].row_join(g0)
+        R, piv = aug.rref(simplify=True)
+        if len(perm) in piv:
+            raise model.error("the constraints (grounds, transformers, prescribed motions) contradict each other")
+        pivots = [perm[p] for p in piv]
+    else:
+        R, piv, pivots = None, (), []
+    free = [i for i in perm if i not in pivots]
+    free.sort()
+    # x = T u + xp
+    T = sp.zeros(n_all, len(free))
+    xp = sp.zeros(n_all, 1)
+    for k, i in enumerate(free):
+        T[i, k] = 1
+    for row, pcol in enumerate(piv):
+        i = perm[pcol]
+        for k, j in enumerate(free):
+            coef = R[row, perm.index(j)]
+            if coef != 0:
+                T[i, k] = -coef
+        xp[i] = R[row, len(perm)]
+
+    Mu = T.T * Mq * T
+    Cu = T.T * Cq * T
+    Ku = T.T * Kq * T
+    xpd = xp.diff(t)
+    Fu = T.T * (Fq - Kq * xp - Cq * xpd - Mq * xpd.diff(t))
+
+    # DOF names and the massless coordinates to condense
+    names = []
+    mass_idx, cond_idx = [], []
+    for k, i in enumerate(free):
+        n = mech[i]
+        if n in carrier:
+            cname = carrier[n]
+            comp = model.components[cname]
+            internal = [iname for iname in comp.internal if model.port_node[(cname, iname)] == n]
+            names.append(f"{cname}.{internal[0]}" if internal else cname)
+            mass_idx.append(k)
+        else:
+            names.append(n)
+            cond_idx.append(k)
+    if not mass_idx:
+        raise model.error("every inertia is fixed by constraints: the model has no degree of freedom")
+    nonlin_q = sp.Matrix([sum((e for (_, e, lin) in flows[n] if not lin), sp.Integer(0)) for n in mech])
+
+    # express node coordinates in the DOF symbols
+    dof_order = sorted(mass_idx, key=lambda k: (comp_order[carrier[mech[free[k]]]], names[k]))
+    u = sp.Matrix([sp.Symbol(names[k]) for k in dof_order])
+    ud = sp.Matrix([sp.Symbol(names[k] + "'") for k in dof_order])
+    udd = sp.Matrix([sp.Symbol(names[k] + "''") for k in dof_order])
+    m_sel = dof_order
+    condensed_names = [names[k] for k in cond_idx]
+    if cond_idx:
+        s = cond_idx
+        for k in s:
+            if any(Mu[k, j] != 0 or Mu[j, k] != 0 for j in range(len(free))):
+                raise model.error(f"node {names[k]!r} has no inertia of its own but is coupled inertially", where=f"node {names[k]!r}")
+            if any(Cu[k, j] != 0 for j in range(len(free))):
+                raise model.error(
+                    f"node {names[k]!r} (ports {_ports_text(model, names[k])}) has no inertia but carries damping; "
+                    "hpsnet condenses massless nodes only when they carry stiffness alone -- add an Inertia/Mass there or remove the damper",
+                    where=f"node {names[k]!r}",
+                )
+            if Fu[k] != 0:
+                raise model.error(f"node {names[k]!r} (ports {_ports_text(model, names[k])}) has no inertia but carries a load; put the source on a node with inertia", where=f"node {names[k]!r}")
+        Tn = T.T * nonlin_q
+        for k in s:
+            if Tn[k] != 0:
+                raise model.error(f"node {names[k]!r} (ports {_ports_text(model, names[k])}) has no inertia but carries friction; add an Inertia/Mass there", where=f"node {names[k]!r}")
+        Kss = Ku.extract(s, s)
+        if Kss.det() == 0:
+            raise model.error(f"node(s) {', '.join(repr(names[k]) for k in s)} have no inertia and are held by no stiffness (floating)", where=f"node {names[s[0]]!r}")
+        Kms = Ku.extract(m_sel, s)
+        Ksm = Ku.extract(s, m_sel)
+        Kss_inv = Kss.inv()
+        Kmm = Ku.extract(m_sel, m_sel) - Kms * Kss_inv * Ksm
+        Mm = Mu.extract(m_sel, m_sel)
+        Cm = Cu.extract(m_sel, m_sel)
+        Fm = Fu.extract(m_sel, [0])
+        # u_s = -Kss^-1 Ksm u_m
+        Ts = sp.zeros(len(free), len(m_sel))
+        for a, k in enumerate(m_sel):
+            Ts[k, a] = 1
+        cond = -Kss_inv * Ksm
+        for a, k in enumerate(s):
+            for b in range(len(m_sel)):
+                Ts[k, b] = cond[a, b]
+        Tfull = T * Ts
+        Kmm = Kmm.applyfunc(sp.cancel)
+    else:
+        Mm, Cm, Kmm, Fm = Mu.extract(m_sel, m_sel), Cu.extract(m_sel, m_sel), Ku.extract(m_sel, m_sel), Fu.extract(m_sel, [0])
+        Ts = sp.zeros(len(free), len(m_sel))
+        for a, k in enumerate(m_sel):
+            Ts[k, a] = 1
+        Tfull = T * Ts
+    xq = Tfull * u + xp
+    vq = Tfull * ud + xpd
+    aq = Tfull * udd + xpd.diff(t)
+    sub = {}
+    for i, n in enumerate(mech):
+        sub[node_syms[n][0]] = xq[i]
+        sub[node_syms[n][1]] = vq[i]
+        sub[node_syms[n][2]] = aq[i]
+    node_coords = {n: xq[i] for i, n in enumerate(mech)}
+    contributions: dict[str, list] = {nm.name: [] for nm in u}
+    per_comp: dict[str, Any] = {}
+    for i, n in enumerate(mech):
+        for cname, e, lin in flows[n]:
+            vec = per_comp.setdefault(cname, sp.zeros(n_all, 1))
+            vec[i] += e
+    for cname, vec in per_comp.items():
+        proj = Tfull.T * vec.xreplace(sub)
+        for a, nm in enumerate(u):
+            if proj[a] != 0:
+                contributions[nm.name].append((cname, proj[a]))
+    nonlinear = (Tfull.T * nonlin_q.xreplace(sub))
+    kinds = []
+    for k in dof_order:
+        kinds.append(model.node_kind[mech[free[k]]].name)
+    return MechanicalSystem(
+        model_name=model.name,
+        dofs=[s.name for s in u],
+        kinds=kinds,
+        u=u, ud=ud, udd=udd,
+        M=Mm, C=Cm, K=Kmm, F=Fm,
+        params=[psym[n] for n in model.symbols],
+        values=dict(model.symbols),
+        t=t,
+        node_coords=node_coords,
+        contributions=contributions,
+        nonlinear=nonlinear,
+        condensed=condensed_names,
+    )
+
+
+def _ports_text(model: Model, nid: str) -> str:
+    return ", ".join(f"{c}.{p}" for c, p in model.nodes.get(nid, []))

@@ -1,0 +1,297 @@
+"""Model files (TOML, SPEC §3): loading, validation, the network graph.
+
+``load(path)`` returns a :class:`Model`: components (instances of library
+classes, in file order), the nodes formed by the connections (a networkx
+graph of ports whose connected components are the physical nodes), and the
+parameter table -- every parameter that is given in the file becomes a named
+symbol (a model-level name such as ``K_B``, or ``component.param`` for a
+literal), with its SI value.  Everything wrong with the file is reported as a
+:class:`~hpsnet.errors.ModelError` naming the file and the thing at fault.
+"""
+from __future__ import annotations
+
+import difflib
+import hashlib
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import networkx as nx
+
+from . import library
+from .component import Component
+from .errors import ModelError
+from .ports import PortKind
+from .units import to_si
+
+IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+@dataclass
+class ParamValue:
+    """A component parameter after loading.
+
+    ``symbol``: the name of the symbol it is (``"K_B"`` or ``"torsion_bar.k"``),
+    or ``None`` for a default constant; ``value``: SI magnitude; ``expr``: the
+    text of an expression of t (sources), else ``None``.
+    """
+
+    symbol: str | None
+    value: float | None
+    expr: str | None = None
+
+
+@dataclass
+class Model:
+    file: str
+    name: str
+    description: str
+    components: dict[str, Component]
+    params: dict[str, dict[str, ParamValue]]          # component -> param -> value
+    symbols: dict[str, float]                          # symbol name -> SI value (the model's parameters)
+    symbol_units: dict[str, str]
+    nodes: dict[str, list[tuple[str, str]]]            # node id -> [(component, port-or-internal)]
+    node_kind: dict[str, PortKind]
+    port_node: dict[tuple[str, str], str]
+    graph: nx.Graph
+    raw: dict[str, Any]
+    digest: str
+    libraries: tuple[str, ...] = library.DEFAULT_LIBRARIES
+    scenarios: dict[str, Any] = field(default_factory=dict)
+    fluid: dict[str, Any] = field(default_factory=dict)
+
+    def error(self, message: str, where: str | None = None) -> ModelError:
+        return ModelError(message, file=self.file, where=where)
+
+    def with_values(self, values: dict[str, float]) -> "Model":
+        """A shallow copy whose parameter values are updated (same structure)."""
+        import copy
+
+        m = copy.copy(self)
+        m.symbols = dict(self.symbols)
+        for k, v in values.items():
+            if k not in m.symbols:
+                raise self.error(f"unknown parameter {k!r}; parameters: {', '.join(m.symbols)}")
+            m.symbols[k] = float(v)
+        return m
+
+
+def load(path: str | Path, *, text: str | None = None) -> Model:
+    """Load and validate a model file."""
+    path = Path(path)
+    fname = str(path)
+    if text is None:
+        try:
+            data_bytes = path.read_bytes()
+        except FileNotFoundError:
+            raise ModelError("no such model file", file=fname) from None
+        except OSError as exc:
+            raise ModelError(f"cannot read: {exc.strerror}", file=fname) from None
+        try:
+            text = data_bytes.decode("utf-8")
+        except UnicodeDecodeError:
+            raise ModelError("not a UTF-8 text file", file=fname) from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelError(f"malformed TOML: {exc}", file=fname) from None
+    try:
+        return _build(raw, fname, text)
+    except ModelError as exc:
+        raise exc.located(file=fname)
+
+
+def _suggest(name: str, options) -> str:
+    close = difflib.get_close_matches(name, list(options), n=1)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def _build(raw: dict, fname: str, text: str) -> Model:
+    known_sections = {"model", "parameters", "fluid", "components", "connections", "scenarios", "analysis"}
+    for key in raw:
+        if key not in known_sections:
+            raise ModelError(f"unknown section [{key}]{_suggest(key, known_sections)}; sections: {', '.join(sorted(known_sections))}")
+    meta = raw.get("model", {})
+    if not isinstance(meta, dict):
+        raise ModelError("[model] must be a table")
+    libraries = tuple(meta.get("libraries", ())) + library.DEFAULT_LIBRARIES
+
+    comps_raw = raw.get("components")
+    if not isinstance(comps_raw, dict) or not comps_raw:
+        raise ModelError("the model has no [components.NAME] tables")
+    mparams_raw = raw.get("parameters", {})
+    if not isinstance(mparams_raw, dict):
+        raise ModelError("[parameters] must be a table of NAME = value")
+    for pname in mparams_raw:
+        if not IDENT.match(pname):
+            raise ModelError(f"parameter name {pname!r} is not an identifier", where="[parameters]")
+        if pname in comps_raw:
+            raise ModelError(f"duplicate name {pname!r}: used for a model parameter and a component", where="[parameters]")
+
+    components: dict[str, Component] = {}
+    params: dict[str, dict[str, ParamValue]] = {}
+    symbols: dict[str, float] = {}
+    symbol_units: dict[str, str] = {}
+    model_param_unit: dict[str, tuple[str, str]] = {}   # model param -> (unit, first user)
+
+    for cname, table in comps_raw.items():
+        where = f"component {cname!r}"
+        if not IDENT.match(cname):
+            raise ModelError("component names must be identifiers (letters, digits, _)", where=where)
+        if not isinstance(table, dict):
+            raise ModelError("must be a table with a 'type' key", where=where)
+        tname = table.get("type")
+        if tname is None:
+            raise ModelError("has no 'type'", where=where)
+        try:
+            cls = library.resolve(tname, libraries)
+        except ModelError as exc:
+            raise exc.located(where=where)
+        where = f"component {cname!r} ({cls.type_name()})"
+        given = {k: v for k, v in table.items() if k != "type"}
+        for k in given:
+            if k not in cls.parameters:
+                plist = ", ".join(cls.parameters) or "none"
+                raise ModelError(f"unknown parameter {k!r}{_suggest(k, cls.parameters)}; parameters: {plist}", where=where)
+        pv: dict[str, ParamValue] = {}
+        for pname, spec in cls.parameters.items():
+            pwhere = f"{where}: parameter {pname!r}"
+            if pname not in given:
+                if spec.default is None:
+                    raise ModelError(f"missing parameter {pname!r} ({spec.doc or 'no description'}, {spec.unit})", where=where)
+                if spec.expression:
+                    pv[pname] = ParamValue(None, None, str(spec.default))
+                else:
+                    pv[pname] = ParamValue(None, float(spec.default))
+                continue
+            val = given[pname]
+            if spec.expression:
+                if isinstance(val, (int, float)) and not isinstance(val, bool):
+                    val = repr(float(val))
+                if not isinstance(val, str):
+                    raise ModelError("expected an expression of t (a string) or a number", where=pwhere)
+                pv[pname] = ParamValue(None, None, val)
+                continue
+            if isinstance(val, str) and IDENT.match(val.strip()) and val.strip() in mparams_raw:
+                ref = val.strip()
+                prev = model_param_unit.get(ref)
+                value = to_si(mparams_raw[ref], spec.unit, what=f"{pwhere} = {ref!r} (from [parameters])")
+                if prev and prev[0] != spec.unit:
+                    from .units import _unit
+                    if _unit(prev[0]).dimensionality != _unit(spec.unit).dimensionality:
+                        raise ModelError(f"model parameter {ref!r} is used with unit {spec.unit!r} here and {prev[0]!r} by {prev[1]}", where=pwhere)
+                model_param_unit.setdefault(ref, (spec.unit, where))
+                symbols[ref] = value
+                symbol_units[ref] = spec.unit
+                sym = ref
+            elif isinstance(val, str) and IDENT.match(val.strip()) and not _looks_like_unit(val.strip()):
+                raise ModelError(f"{val!r} is neither a quantity nor a model parameter{_suggest(val.strip(), mparams_raw)}", where=pwhere)
+            else:
+                value = to_si(val, spec.unit, what=pwhere)
+                sym = f"{cname}.{pname}"
+                symbols[sym] = value
+                symbol_units[sym] = spec.unit
+            if spec.positive and not value > 0:
+                raise ModelError(f"must be positive, got {value:g} {spec.unit}", where=pwhere)
+            if spec.nonnegative and value < 0:
+                raise ModelError(f"must not be negative, got {value:g} {spec.unit}", where=pwhere)
+            pv[pname] = ParamValue(sym, value)
+        comp = cls(cname, {})
+        components[cname] = comp
+        params[cname] = pv
+
+    # ---- connections -> nodes -------------------------------------------------
+    conns = raw.get("connections", [])
+    if not isinstance(conns, list):
+        raise ModelError("'connections' must be an array of tables: [[connections]] ports = [...]")
+    graph = nx.Graph()
+    kinds: dict[tuple[str, str], PortKind] = {}
+    for cname, comp in components.items():
+        for pname, kind in comp.ports.items():
+            graph.add_node((cname, pname))
+            kinds[(cname, pname)] = kind
+        for iname, kind in comp.internal.items():
+            graph.add_node((cname, iname))
+            kinds[(cname, iname)] = kind
+    for i, conn in enumerate(conns, 1):
+        cwhere = f"connection #{i}"
+        ports = conn.get("ports") if isinstance(conn, dict) else None
+        if not isinstance(ports, list) or len(ports) < 2 or not all(isinstance(p, str) for p in ports):
+            raise ModelError("needs ports = [\"comp.port\", \"comp.port\", ...] with at least two ports", where=cwhere)
+        if isinstance(conn, dict) and set(conn) - {"ports"}:
+            raise ModelError(f"unknown key(s) {sorted(set(conn) - {'ports'})}", where=cwhere)
+        seen = set()
+        resolved = []
+        for p in ports:
+            if p.count(".") != 1:
+                raise ModelError(f"{p!r} is not of the form component.port", where=cwhere)
+            c, q = p.split(".")
+            if c not in components:
+                raise ModelError(f"unknown component {c!r} in {p!r}{_suggest(c, components)}", where=cwhere)
+            comp = components[c]
+            if q not in comp.ports:
+                hint = " (an internal node cannot be connected)" if q in comp.internal else _suggest(q, comp.ports)
+                raise ModelError(f"component {c!r} ({comp.type_name()}) has no port {q!r}{hint}; ports: {', '.join(comp.ports) or 'none'}", where=cwhere)
+            if (c, q) in seen:
+                raise ModelError(f"port {p!r} is listed twice", where=cwhere)
+            seen.add((c, q))
+            resolved.append((c, q))
+        k0 = kinds[resolved[0]]
+        for r in resolved[1:]:
+            if kinds[r].name != k0.name:
+                raise ModelError(
+                    f"joins ports of different kinds: {'.'.join(resolved[0])!r} is {k0.name} ({k0.potential}), "
+                    f"{'.'.join(r)!r} is {kinds[r].name} ({kinds[r].potential})",
+                    where=cwhere,
+                )
+        for a, b in zip(resolved, resolved[1:]):
+            graph.add_edge(a, b)
+
+    nodes: dict[str, list[tuple[str, str]]] = {}
+    port_node: dict[tuple[str, str], str] = {}
+    node_kind: dict[str, PortKind] = {}
+    order = {n: i for i, n in enumerate(graph.nodes)}
+    for cc in sorted(nx.connected_components(graph), key=lambda s: min(order[n] for n in s)):
+        members = sorted(cc, key=order.get)
+        c0, p0 = members[0]
+        if len(members) == 1 and p0 in components[c0].ports:
+            raise ModelError(f"port '{c0}.{p0}' ({kinds[members[0]].name}) is not connected", where=f"component {c0!r}")
+        nid = f"{c0}.{p0}"
+        nodes[nid] = members
+        node_kind[nid] = kinds[members[0]]
+        for m in members:
+            port_node[m] = nid
+
+    scen = raw.get("scenarios", {})
+    digest = hashlib.sha256(text.encode("utf-8")).hexdigest()
+    return Model(
+        file=fname,
+        name=str(meta.get("name", Path(fname).stem)),
+        description=str(meta.get("description", "")),
+        components=components,
+        params=params,
+        symbols=symbols,
+        symbol_units=symbol_units,
+        nodes=nodes,
+        node_kind=node_kind,
+        port_node=port_node,
+        graph=graph,
+        raw=raw,
+        digest=digest,
+        libraries=libraries,
+        scenarios=scen if isinstance(scen, dict) else {},
+        fluid=raw.get("fluid", {}),
+    )
+
+
+def _looks_like_unit(s: str) -> bool:
+    """True when a bare identifier is a unit name pint knows (e.g. 'kg')."""
+    from .units import registry
+
+    try:
+        registry().Unit(s)
+        return True
+    except Exception:
+        return False

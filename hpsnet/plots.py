@@ -1,0 +1,59 @@
+"""Plots (matplotlib, an optional extra).  Files are written atomically."""
+from __future__ import annotations
+
+import io
+
+from .errors import ModelError
+from .report import atomic_write
+
+
+def _plt():
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise ModelError("plots need matplotlib: pip install 'hpsnet[plots]'") from None
+    return plt
+
+
+def save(fig, path: str) -> None:
+    buf = io.BytesIO()
+    fmt = path.rsplit(".", 1)[-1].lower() if "." in path else "png"
+    fig.savefig(buf, format=fmt, dpi=110, bbox_inches="tight")
+    atomic_write(path, buf.getvalue())
+
+
+def mode_shapes(modes, path: str, title: str = "") -> None:
+    """One panel per mode: the unit-max mode shape as vertical lines on the DOFs (thesis Figs 4.1–4.11)."""
+    plt = _plt()
+    import numpy as np
+
+    n = len(modes.omega2)
+    cols = 3
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 2.6 * rows), squeeze=False)
+    x = np.arange(len(modes.dofs))
+    for k in range(rows * cols):
+        ax = axes[k // cols][k % cols]
+        if k >= n:
+            ax.axis("off")
+            continue
+        phi = modes.shapes[:, k]
+        ax.vlines(x, 0, phi, color="C0", lw=2)
+        ax.plot(x, phi, "o", color="C0", ms=3)
+        ax.axhline(0, color="k", lw=0.5)
+        ax.set_ylim(-1.15, 1.15)
+        f = modes.frequencies_hz[k]
+        z = modes.damping_ratios[k]
+        lab = "rigid body (0 Hz)" if modes.rigid[k] else f"{f:.2f} Hz, ζ={z:.3g}"
+        ax.set_title(f"mode {k + 1}: {lab}\ndominant: {modes.dominant(k)}", fontsize=8)
+        ax.set_xticks(x)
+        ax.set_xticklabels(modes.dofs, rotation=70, fontsize=6)
+        ax.tick_params(axis="y", labelsize=6)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    save(fig, path)
+    plt.close(fig)
