@@ -164,7 +164,13 @@ def assemble(model: Model) -> MechanicalSystem:
     V = sp.Matrix([node_syms[n][1] for n in mech])
     A = sp.Matrix([node_syms[n][2] for n in mech])
     zero = {s: 0 for s in list(X) + list(V) + list(A)}
+    # the mechanical subsystem alone: non-mechanical potentials (pressures) and component
+    # internal variables are set to zero -- the hydraulic forces are external loads (thesis 4.2)
+    mech_set = set(X) | set(V) | set(A) | set(psym.values()) | {t}
     r = sp.Matrix([sum((e for (_, e, lin) in flows[n] if lin), sp.Integer(0)) for n in mech])
+    others = {s: 0 for e in r for s in e.free_symbols if s not in mech_set}
+    if others:
+        r = r.xreplace(others)
     Mq = jacobian(r, list(A)).xreplace(zero)
     Cq = jacobian(r, list(V)).xreplace(zero)
     Kq = jacobian(r, list(X)).xreplace(zero)

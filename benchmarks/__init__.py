@@ -1,0 +1,1 @@
+"""Hand-written reference implementations used by ``hpsnet bench`` as baselines."""
