@@ -18,8 +18,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import networkx as nx
-
 from . import library
 from .component import Component
 from .errors import ModelError
@@ -55,12 +53,30 @@ class Model:
     nodes: dict[str, list[tuple[str, str]]]            # node id -> [(component, port-or-internal)]
     node_kind: dict[str, PortKind]
     port_node: dict[tuple[str, str], str]
-    graph: nx.Graph
+    edges: list[tuple[tuple[str, str], tuple[str, str]]]   # port-to-port joins from the connections
     raw: dict[str, Any]
     digest: str
     libraries: tuple[str, ...] = library.DEFAULT_LIBRARIES
     scenarios: dict[str, Any] = field(default_factory=dict)
     fluid: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def graph(self):
+        """The network as a networkx graph: one vertex per port (``(component, port)``), edges from
+        the connections, plus an edge between the ports of each component (attribute ``component``).
+        Its vertex sets joined by connections are the physical nodes."""
+        import networkx as nx
+
+        g = nx.Graph()
+        for c, comp in self.components.items():
+            names = list(comp.ports) + list(comp.internal)
+            for n in names:
+                g.add_node((c, n), kind=comp.node_kinds()[n].name)
+            for a, b in zip(names, names[1:]):
+                g.add_edge((c, a), (c, b), component=c)
+        for a, b in self.edges:
+            g.add_edge(a, b, component=None)
+        return g
 
     def error(self, message: str, where: str | None = None) -> ModelError:
         return ModelError(message, file=self.file, where=where)
@@ -130,6 +146,12 @@ def _build(raw: dict, fname: str, text: str) -> Model:
         if pname in comps_raw:
             raise ModelError(f"duplicate name {pname!r}: used for a model parameter and a component", where="[parameters]")
 
+    fluid_raw = raw.get("fluid", {})
+    if not isinstance(fluid_raw, dict):
+        raise ModelError("[fluid] must be a table of property = value", where="[fluid]")
+    if "fluid" in comps_raw:
+        raise ModelError("'fluid' is reserved for the [fluid] table's symbols (fluid.density, ...)", where="component 'fluid'")
+
     components: dict[str, Component] = {}
     params: dict[str, dict[str, ParamValue]] = {}
     symbols: dict[str, float] = {}
@@ -151,14 +173,47 @@ def _build(raw: dict, fname: str, text: str) -> Model:
             raise exc.located(where=where)
         where = f"component {cname!r} ({cls.type_name()})"
         given = {k: v for k, v in table.items() if k != "type"}
+        options = getattr(cls, "options", {})
+        opt_values = {}
+        for oname, opt in options.items():
+            if oname in given:
+                oval = given.pop(oname)
+                if oval not in opt.choices or isinstance(oval, bool) != any(isinstance(c, bool) for c in opt.choices):
+                    raise ModelError(f"must be one of {', '.join(repr(c) for c in opt.choices)}, got {oval!r}", where=f"{where}: option {oname!r}")
+                opt_values[oname] = oval
+            else:
+                opt_values[oname] = opt.default
         for k in given:
             if k not in cls.parameters:
-                plist = ", ".join(cls.parameters) or "none"
-                raise ModelError(f"unknown parameter {k!r}{_suggest(k, cls.parameters)}; parameters: {plist}", where=where)
+                known = list(cls.parameters) + list(options)
+                plist = ", ".join(known) or "none"
+                raise ModelError(f"unknown parameter {k!r}{_suggest(k, known)}; parameters: {plist}", where=where)
         pv: dict[str, ParamValue] = {}
         for pname, spec in cls.parameters.items():
             pwhere = f"{where}: parameter {pname!r}"
+            if pname not in given and spec.fluid is not None and spec.fluid in fluid_raw:
+                # a fluid property the component omits: the model's [fluid] table supplies it
+                fsym = f"fluid.{spec.fluid}"
+                fwhere = f"[fluid] {spec.fluid!r} (used by {where}, parameter {pname!r})"
+                fval = fluid_raw[spec.fluid]
+                if isinstance(fval, str) and IDENT.match(fval.strip()) and fval.strip() in mparams_raw:
+                    fval = mparams_raw[fval.strip()]
+                value = to_si(fval, spec.unit, what=fwhere)
+                if spec.positive and not value > 0:
+                    raise ModelError(f"must be positive, got {value:g} {spec.unit}", where=fwhere)
+                if spec.nonnegative and value < 0:
+                    raise ModelError(f"must not be negative, got {value:g} {spec.unit}", where=fwhere)
+                symbols[fsym] = value
+                symbol_units[fsym] = spec.unit
+                pv[pname] = ParamValue(fsym, value)
+                continue
             if pname not in given:
+                if spec.default is None and spec.fluid is not None:
+                    raise ModelError(
+                        f"missing parameter {pname!r} ({spec.doc or 'no description'}, {spec.unit}): "
+                        f"give it here or as {spec.fluid!r} in the model's [fluid] table",
+                        where=where,
+                    )
                 if spec.default is None:
                     raise ModelError(f"missing parameter {pname!r} ({spec.doc or 'no description'}, {spec.unit})", where=where)
                 if spec.expression:
@@ -198,7 +253,11 @@ def _build(raw: dict, fname: str, text: str) -> Model:
             if spec.nonnegative and value < 0:
                 raise ModelError(f"must not be negative, got {value:g} {spec.unit}", where=pwhere)
             pv[pname] = ParamValue(sym, value)
-        comp = cls(cname, {})
+        cvalues = {k: v.value for k, v in pv.items()}
+        cvalues.update(opt_values)
+        for bad, msg in cls.validate(cvalues):
+            raise ModelError(msg, where=f"{where}: parameter {bad!r}")
+        comp = cls(cname, cvalues)
         components[cname] = comp
         params[cname] = pv
 
@@ -206,15 +265,25 @@ def _build(raw: dict, fname: str, text: str) -> Model:
     conns = raw.get("connections", [])
     if not isinstance(conns, list):
         raise ModelError("'connections' must be an array of tables: [[connections]] ports = [...]")
-    graph = nx.Graph()
+    # union-find over ports (written out: the physical nodes are needed on every run, and
+    # importing networkx costs a quarter of a second on the cold path; Model.graph gives the nx view)
     kinds: dict[tuple[str, str], PortKind] = {}
+    parent: dict[tuple[str, str], tuple[str, str]] = {}
     for cname, comp in components.items():
         for pname, kind in comp.ports.items():
-            graph.add_node((cname, pname))
+            parent[(cname, pname)] = (cname, pname)
             kinds[(cname, pname)] = kind
         for iname, kind in comp.internal.items():
-            graph.add_node((cname, iname))
+            parent[(cname, iname)] = (cname, iname)
             kinds[(cname, iname)] = kind
+
+    def find(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    edges = []
     for i, conn in enumerate(conns, 1):
         cwhere = f"connection #{i}"
         ports = conn.get("ports") if isinstance(conn, dict) else None
@@ -247,13 +316,19 @@ def _build(raw: dict, fname: str, text: str) -> Model:
                     where=cwhere,
                 )
         for a, b in zip(resolved, resolved[1:]):
-            graph.add_edge(a, b)
+            edges.append((a, b))
+            ra, rb = find(a), find(b)
+            if ra != rb:
+                parent[rb] = ra
 
     nodes: dict[str, list[tuple[str, str]]] = {}
     port_node: dict[tuple[str, str], str] = {}
     node_kind: dict[str, PortKind] = {}
-    order = {n: i for i, n in enumerate(graph.nodes)}
-    for cc in sorted(nx.connected_components(graph), key=lambda s: min(order[n] for n in s)):
+    order = {n: i for i, n in enumerate(parent)}
+    groups: dict = {}
+    for n in parent:
+        groups.setdefault(find(n), []).append(n)
+    for cc in sorted(groups.values(), key=lambda s: min(order[n] for n in s)):
         members = sorted(cc, key=order.get)
         c0, p0 = members[0]
         if len(members) == 1 and p0 in components[c0].ports:
@@ -277,7 +352,7 @@ def _build(raw: dict, fname: str, text: str) -> Model:
         nodes=nodes,
         node_kind=node_kind,
         port_node=port_node,
-        graph=graph,
+        edges=edges,
         raw=raw,
         digest=digest,
         libraries=libraries,
