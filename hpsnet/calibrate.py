@@ -116,7 +116,8 @@ def _initial_pairing(modes, targets) -> np.ndarray:
     for a, t in enumerate(targets):
         cost[a] = np.abs(np.log(f / t.frequency_hz))
         if t.dominant:
-            cost[a] += np.array([0.0 if modes.dominant(k) in t.dominant else 2.0 for k in idx])
+            # the dominant DOF only breaks near-ties (a 5 % frequency gap outweighs it)
+            cost[a] += np.array([0.0 if modes.dominant(k) in t.dominant else 0.05 for k in idx])
     r, c = linear_sum_assignment(cost)
     pair = np.empty(len(targets), dtype=int)
     pair[r] = idx[c]
@@ -153,6 +154,7 @@ def calibrate(cm, targets: list[Target], free: dict[str, tuple[float, float]], *
         modes = analyse(M, C, K, cm.dofs)
         state = {"pair": _initial_pairing(modes, targets)}
         state["ref"] = modes.shapes[:, state["pair"]].copy()
+        state["f"] = modes.frequencies_hz[state["pair"]].copy()
 
         def evaluate(z):
             p = full(z)
@@ -160,11 +162,14 @@ def calibrate(cm, targets: list[Target], free: dict[str, tuple[float, float]], *
             modes = analyse(M, C, K, cm.dofs)
             cand = np.where(~modes.rigid)[0]
             m = mac(state["ref"], modes.shapes[:, cand])
-            r_, c_ = linear_sum_assignment(1.0 - m)
+            # shape first; frequency proximity breaks the ties that veering modes create
+            fr = np.abs(np.log(modes.frequencies_hz[cand][None, :] / state["f"][:, None]))
+            r_, c_ = linear_sum_assignment((1.0 - m) + 0.5 * fr)
             pair = np.empty(len(targets), dtype=int)
             pair[r_] = cand[c_]
             state["pair"] = pair
             state["ref"] = modes.shapes[:, pair].copy()
+            state["f"] = modes.frequencies_hz[pair].copy()
             return p, modes, pair
 
         cache = {}
@@ -240,7 +245,8 @@ def write_model(src: str, dst: str, values: dict[str, float], units: dict[str, s
         if item is not None:
             com = getattr(getattr(old, "trivia", None), "comment", "") if old is not None else ""
             com = com.lstrip("# ").strip() if com else ""
-            tag = note if not com else (com if note in com else f"{com}; {note}")
+            # keep a provenance comment that already says it is calibrated; otherwise say so
+            tag = com if "calibrated" in com else (f"{com}; {note}" if com else note)
             item.comment(tag)
     d = os.path.dirname(os.path.abspath(dst))
     fd, tmp = tempfile.mkstemp(dir=d, prefix=".calib.", suffix=".toml")
