@@ -20,6 +20,32 @@ A component class states, like a Modelica model:
 Flows marked ``linear=False`` (friction) are part of the nonlinear time-domain
 residual only; linear analyses leave them out (documented per component).
 
+Internal unknowns and equations (hydraulic lines, reaction flows):
+
+* ``eq.variable(name)`` -- an internal unknown of the component (a sympy
+  symbol named ``component.name``, unique per component); ``eq.der(var)`` is
+  its time derivative (a symbol ``component.name'``);
+* ``eq.residual(expr)`` -- an equation ``expr = 0`` owned by the component
+  (an ODE when it contains ``eq.der``/``eq.v``, else algebraic);
+* ``eq.frozen(expr)`` -- ``expr`` in the time domain, but a constant (its
+  operating-point value) when the equations are linearised: a way to leave a
+  dependence out of a small-signal model (the thesis's constant valve
+  impedance, eq 5.13).
+
+Frequency domain: a component may define ``frequency(self, eq)``; linear
+frequency-domain analyses then use it INSTEAD of linearising ``equations``.
+There ``eq.s`` is the Laplace variable, ``eq.x(port)`` the phasor of the port's
+potential, ``eq.v = s·x``, ``eq.a = s²·x``, ``eq.der(var) = s·var``, and
+``eq.variable``/``eq.residual``/``eq.flow`` work as in the time domain but may
+be entire transcendental functions of ``s``.  ``eq.cosh_sqrt(z)`` and
+``eq.sinhc_sqrt(z)`` (= cosh√z and sinh√z/√z, both entire in z: no branch of
+the square root) are the building blocks of distributed lines.
+Components that define ``frequency`` should still write their small-signal
+``frequency`` about the same operating point that ``equations`` give.
+
+A :class:`Param` with ``fluid="density"`` (etc.) takes its value from the
+model's ``[fluid]`` table when the component does not give it.
+
 The framework never names a component: it only reads these declarations.
 Component modules must not import sympy at module level (the warm, cached
 path of the CLI does not import sympy at all).
@@ -48,6 +74,24 @@ class Param:
     nonnegative: bool = False
     expression: bool = False
     doc: str = ""
+    #: name of the model's ``[fluid]`` entry that supplies the value when the
+    #: component omits it (``"density"``, ``"bulk_modulus"``, ...)
+    fluid: str | None = None
+
+
+@dataclass(frozen=True)
+class Option:
+    """A non-numeric, structural choice of a component (``boundary = "flow"``).
+
+    ``choices``: the allowed values (strings or booleans); ``default``: used
+    when the file omits it.  Options are not parameters: they are no symbols,
+    they select the form of the equations.  The value is an attribute of the
+    component (``self.boundary``) and is in ``self.values``.
+    """
+
+    choices: tuple = ()
+    default: Any = None
+    doc: str = ""
 
 
 @dataclass
@@ -63,12 +107,27 @@ class Component:
     ports: ClassVar[dict[str, PortKind]] = {}
     internal: ClassVar[dict[str, PortKind]] = {}
     parameters: ClassVar[dict[str, Param]] = {}
+    #: structural choices ``{name: Option(...)}`` (not symbols)
+    options: ClassVar[dict[str, "Option"]] = {}
+    #: named operating-point inputs that are the difference of two mechanical port
+    #: potentials, ``{"twist": ("spool", "sleeve")}`` (used by steady-state analyses)
+    operating_inputs: ClassVar[dict[str, tuple[str, str]]] = {}
     #: one-line summary used by ``hpsnet components`` and error messages
     summary: ClassVar[str] = ""
 
     def __init__(self, name: str, values: dict[str, Any]):
         self.name = name
         self.values = dict(values)  # parameter name -> SI float / symbol / expression text
+        for oname, opt in self.options.items():
+            setattr(self, oname, self.values.get(oname, opt.default))
+
+    @classmethod
+    def validate(cls, values: dict[str, Any]) -> list[tuple[str, str]]:
+        """Checks beyond the declared bounds: ``[(parameter, message), ...]`` (empty = fine).
+
+        ``values``: parameter name -> SI float (``None`` for expressions), options included.
+        """
+        return []
 
     # -- introspection -------------------------------------------------------
     @classmethod
@@ -103,6 +162,14 @@ class Equations:
     sym: Any                          # the sympy module
     flows: list[FlowTerm] = field(default_factory=list)
     constraints: list[Any] = field(default_factory=list)
+    #: internal unknowns (sympy symbols) in declaration order
+    variables: list[Any] = field(default_factory=list)
+    #: equations expr = 0 owned by the component
+    residuals: list[Any] = field(default_factory=list)
+    #: the Laplace variable in a frequency-domain context, else ``None``
+    s: Any = None
+    #: set by linear analyses that linearise ``equations`` (``eq.frozen`` then marks its argument)
+    linearising: bool = False
 
     def _node(self, port: str) -> str:
         try:
@@ -114,10 +181,56 @@ class Equations:
         return self.symbols[self._node(port)][0]
 
     def v(self, port: str):
+        if self.s is not None:
+            return self.s * self.symbols[self._node(port)][0]
         return self.symbols[self._node(port)][1]
 
     def a(self, port: str):
+        if self.s is not None:
+            return self.s ** 2 * self.symbols[self._node(port)][0]
         return self.symbols[self._node(port)][2]
+
+    @property
+    def frequency_domain(self) -> bool:
+        return self.s is not None
+
+    def variable(self, name: str):
+        """A new internal unknown ``component.name`` of this component."""
+        full = f"{self.component.name}.{name}"
+        if any(v.name == full for v in self.variables):
+            from .errors import ModelError
+
+            raise ModelError(f"internal variable {name!r} declared twice", where=f"component {self.component.name!r}")
+        v = self.sym.Symbol(full)
+        self.variables.append(v)
+        return v
+
+    def der(self, var):
+        """Time derivative of an internal variable (``s·var`` in the frequency domain)."""
+        if self.s is not None:
+            return self.s * var
+        return self.sym.Symbol(var.name + "'")
+
+    def residual(self, expr) -> None:
+        self.residuals.append(expr)
+
+    def frozen(self, expr):
+        """``expr`` held at its operating-point value by linearisation (identity otherwise)."""
+        if not self.linearising:
+            return expr
+        return self.sym.Function("frozen")(expr)
+
+    def cosh_sqrt(self, z):
+        """cosh(√z), entire in z."""
+        from .frequency import special
+
+        return special()[0](z)
+
+    def sinhc_sqrt(self, z):
+        """sinh(√z)/√z, entire in z (= 1 at z = 0)."""
+        from .frequency import special
+
+        return special()[1](z)
 
     def flow(self, port: str, expr, *, linear: bool = True) -> None:
         self.flows.append(FlowTerm(self._node(port), expr, linear))
