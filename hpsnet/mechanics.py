@@ -130,7 +130,10 @@ def collect(model: Model):
         for pname, pv in model.params[cname].items():
             where = f"component {cname!r} ({comp.type_name()}): parameter {pname!r}"
             if pv.expr is not None:
-                val = _parse_expression(pv.expr, allowed, where)
+                try:
+                    val = _parse_expression(pv.expr, allowed, where)
+                except ModelError as exc:
+                    raise exc.located(file=model.file)
             elif pv.symbol is not None:
                 val = psym[pv.symbol]
             else:

@@ -120,7 +120,11 @@ def load(path: str | Path, *, text: str | None = None) -> Model:
 
 
 def _suggest(name: str, options) -> str:
-    close = difflib.get_close_matches(name, list(options), n=1)
+    options = list(options)
+    close = difflib.get_close_matches(name, options, n=1)
+    if not close:  # case-only typos ('j' for 'J')
+        lower = {o.lower(): o for o in options}
+        close = [lower[c] for c in difflib.get_close_matches(name.lower(), list(lower), n=1)]
     return f"; did you mean {close[0]!r}?" if close else ""
 
 
