@@ -223,6 +223,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--starts", type=int, default=1, help="multi-start: number of starting points (first = file values)")
     p.add_argument("--seed", type=int, default=0)
     add("components", cmd_components, "list the component library", file=False)
+    # analyses that live in their own modules register their subcommands here
+    for modname in ("hpsnet.cli_freq", "hpsnet.cli_time"):
+        try:
+            mod = __import__(modname, fromlist=["register"])
+        except ModuleNotFoundError as exc:
+            if exc.name != modname:
+                raise
+            continue
+        mod.register(add)
     p = add("bench", cmd_bench, "benchmarks (derivation, modal, generated code vs hand-written)", file=False)
     p.add_argument("--model", default=None, help="model to benchmark (default: bundled hps_typical)")
     p.add_argument("--repeat", type=int, default=5)
