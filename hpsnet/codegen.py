@@ -48,7 +48,8 @@ def generate(name: str, params: list, outputs: list, *, extra_args: tuple = (), 
                     e = mat[i, j]
                     if e != 0:
                         entries.append((oi, li, i, j, sp.sympify(e).xreplace(argnames)))
-    repl, reduced = sp.cse([e[4] for e in entries], symbols=sp.numbered_symbols("_x"), optimizations="basic")
+    # plain CSE: the "basic" optimisations cost minutes on the hydraulic networks for little gain
+    repl, reduced = sp.cse([e[4] for e in entries], symbols=sp.numbered_symbols("_x"))
     dtype = "numpy.complex128" if complex_out else "numpy.float64"
     lines = [f"def {name}(p{''.join(', _a%d' % j for j in range(len(extra_args)))}):"]
     if params:
