@@ -136,8 +136,12 @@ def _op(sym):
     return sp.Symbol(sym.name + "@op")
 
 
-def assemble_network(model, col, prob, subsystem="coupled") -> NetworkSymbolic:
+def assemble_network(model, col, prob, subsystem="coupled", exclude=()) -> NetworkSymbolic:
+    """``exclude``: components left out entirely (their flows, residuals and variables) --
+    used to cut a sub-network at its terminals (the thesis form's pump-to-cylinder chain)."""
     import sympy as sp
+
+    exclude = set(exclude)
 
     if subsystem not in ("coupled", "hydraulic"):
         raise ModelError(f"unknown subsystem {subsystem!r}; use 'coupled' or 'hydraulic'", file=model.file)
@@ -177,6 +181,8 @@ def assemble_network(model, col, prob, subsystem="coupled") -> NetworkSymbolic:
     P = [col.node_syms[n][0] for n in hyd]
     variables, freq_comps = [], set(col.freq)
     for cname in model.components:
+        if cname in exclude:
+            continue
         rec = col.freq[cname] if cname in freq_comps else col.time[cname]
         variables.extend(rec.variables)
     # mechanical phasor potential in terms of U
@@ -224,6 +230,8 @@ def assemble_network(model, col, prob, subsystem="coupled") -> NetworkSymbolic:
     mech_force = sp.zeros(len(mech), 1)
     residual_rows, residual_names = [], []
     for cname, comp in model.components.items():
+        if cname in exclude:
+            continue
         if cname in freq_comps:
             rec = col.freq[cname]
             for node, e, lin in rec.flows:
@@ -434,7 +442,7 @@ class CompiledNetwork:
         self.row_scale, self.col_scale = r, c
 
 
-def compile_network(model, subsystem="coupled", steady=None) -> CompiledNetwork:
+def compile_network(model, subsystem="coupled", steady=None, exclude=()) -> CompiledNetwork:
     """Derive and compile T(s) (and the steady-state solver, unless ``steady`` is given)."""
     import sympy as sp
 
@@ -444,7 +452,7 @@ def compile_network(model, subsystem="coupled", steady=None) -> CompiledNetwork:
 
     col = collect(model)
     prob = steady_problem(model, col, check=False)
-    ns = assemble_network(model, col, prob, subsystem)
+    ns = assemble_network(model, col, prob, subsystem, exclude=exclude)
     if ns.op_syms:
         # the small-signal model needs an operating point: the network must have one
         prob.check_structure(model, col)

@@ -1,0 +1,71 @@
+"""Characteristic-matrix providers for the frequency-domain analyses.
+
+A provider gives, for 1-D arrays of complex s, the characteristic matrix
+``T(s, p=None)`` whose determinant vanishes at the system's eigenvalues,
+``dT(s, p=None)`` = ∂T/∂s, ``dT_dp(s, p=None, only=None)`` = ∂T/∂p_j, the
+parameter ``names``/``values``, the ``unknowns`` and which of them are
+``mechanical`` DOFs.  Three exist:
+
+* ``network``  -- the physically consistent coupled problem from the graph
+  (:mod:`hpsnet.frequency`), the default;
+* ``hydraulic`` -- the same network with the mechanical DOFs held fixed (the
+  thesis's G(s), Table 5.1);
+* ``thesis``   -- J(λ) − λI of eq 5.32 with S1–S4 (:mod:`hpsnet.thesis`).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import ModelError
+
+
+class NetworkProvider:
+    def __init__(self, cn):
+        self.cn = cn
+        self.file = cn.file
+        self.names = list(cn.names)
+        self.values = cn.values.copy()
+        self.unknowns = list(cn.unknowns)
+        self.mechanical = [u for u, k in zip(cn.unknowns, cn.kinds) if k == "mech"]
+
+    def _at(self, p):
+        if p is None:
+            p = self.values
+        p = np.asarray(p, float)
+        if not np.array_equal(p, self.cn.values):
+            self.cn.set_operating_point(values=p)
+        return p
+
+    def T(self, s, p=None):
+        self._at(p)
+        return self.cn.T(s)
+
+    def dT(self, s, p=None):
+        self._at(p)
+        return self.cn.dT(s)
+
+    def dT_dp(self, s, p=None, only=None):
+        self._at(p)
+        D = self.cn.dT_dp(s)
+        if only is not None:
+            out = np.zeros_like(D)
+            out[:, only] = D[:, only]
+            return out
+        return D
+
+
+def provider(path, *, form: str = "network", subsystem: str = "coupled", twist=None, thesis_opts=None, use_cache=True):
+    """The provider for a model file."""
+    if form not in ("network", "thesis"):
+        raise ModelError(f"unknown form {form!r}; use 'network' or 'thesis'", file=str(path))
+    if subsystem not in ("coupled", "hydraulic"):
+        raise ModelError(f"unknown subsystem {subsystem!r}; use 'coupled' or 'hydraulic'", file=str(path))
+    if form == "thesis":
+        if subsystem == "hydraulic":
+            raise ModelError("the thesis form is the coupled system; for the hydraulic subsystem use --form network --subsystem hydraulic", file=str(path))
+        from .thesis import thesis_form
+
+        return thesis_form(path, thesis_opts, twist=twist, use_cache=use_cache)
+    from .frequency import network
+
+    return NetworkProvider(network(path, subsystem, twist=twist, use_cache=use_cache))

@@ -1,0 +1,269 @@
+"""Frequency-domain subcommands: roots, shape, sweep, coupling."""
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from .errors import ModelError
+from .report import dump_json, table
+
+TWO_PI = 2.0 * np.pi
+
+
+def _say(args):
+    if getattr(args, "json", False) and not getattr(args, "progress", False):
+        return None
+    return lambda m: print(f"[hpsnet] {m}", file=sys.stderr, flush=True)
+
+
+def _opts(args):
+    from .thesis import ThesisOptions
+
+    return ThesisOptions(s1=args.s1, s2=args.s2, c1=args.c1, pu_row=not args.no_pu_row)
+
+
+def _provider(args):
+    from .characteristic import provider
+
+    return provider(args.file, form=args.form, subsystem=getattr(args, "subsystem", "coupled"), twist=args.twist,
+                    thesis_opts=_opts(args), use_cache=not args.no_cache)
+
+
+def _rect(args):
+    re0, re1 = args.re
+    im0, im1 = args.im
+    if not (re0 < re1 and im0 < im1):
+        raise ModelError(f"the rectangle Re [{re0:g}, {re1:g}] x Im [{im0:g}, {im1:g}] has no area or reversed bounds; "
+                         "give --re MIN MAX --im MIN MAX with MIN < MAX")
+    return (re0, re1, im0, im1)
+
+
+def search(prov, rect, progress=None, max_roots=200):
+    from .roots import RootSearchError, find_roots
+
+    try:
+        return find_roots(lambda s: prov.T(s), lambda s: prov.dT(s), rect, progress=progress, max_roots=max_roots)
+    except RootSearchError as exc:
+        raise ModelError(str(exc)) from None
+
+
+# --------------------------------------------------------------------------- roots
+def cmd_roots(args) -> int:
+    rect = _rect(args)
+    prov = _provider(args)
+    res = search(prov, rect, _say(args))
+    roots = res.pairs() if args.pairs else res.roots
+    resid = {complex(r): float(x) for r, x in zip(res.roots, res.residuals)}
+    rows = [{"re": float(r.real), "im": float(r.imag), "frequency_hz": float(abs(r.imag) / TWO_PI), "residual": resid.get(complex(r), float("nan"))}
+            for r in roots]
+    if args.map:
+        _map(prov, rect, res.roots, args.map, title=f"{args.file}: log10|det T(λ)| ({args.form} form, {getattr(args, 'subsystem', 'coupled')})")
+    if args.json:
+        dump_json({"roots": rows, "count": int(res.count), "evaluations": int(res.evaluations)})
+        return 0
+    tab = [[i + 1, r["re"], r["im"], r["frequency_hz"], f"{r['residual']:.1e}"] for i, r in enumerate(rows)]
+    print(table(["#", "Re λ [1/s]", "Im λ [rad/s]", "f [Hz]", "residual"], tab,
+                title=f"{args.file}: {args.form} form, {getattr(args, 'subsystem', 'coupled')}: roots of det T(λ) in "
+                      f"Re [{rect[0]:g}, {rect[1]:g}] x Im [{rect[2]:g}, {rect[3]:g}]"))
+    print(f"\ncertified count (argument principle): {res.count}; located {len(res.roots)}; {res.evaluations} evaluations"
+          + ("; conjugate pairs shown once" if args.pairs else ""))
+    if args.map:
+        print(f"map drawn to {args.map}")
+    return 0
+
+
+def _map(prov, rect, roots, path, title=""):
+    from .plots import _plt, save
+
+    plt = _plt()
+    re0, re1, im0, im1 = rect
+    nx_, ny = 160, 400
+    xs = np.linspace(re0, re1, nx_)
+    ys = np.linspace(im0, im1, ny)
+    X, Y = np.meshgrid(xs, ys)
+    s = (X + 1j * Y).ravel()
+    out = np.empty(s.size)
+    for k in range(0, s.size, 4000):
+        sign, ld = np.linalg.slogdet(prov.T(s[k:k + 4000]))
+        out[k:k + 4000] = ld / np.log(10)
+    Z = out.reshape(X.shape)
+    fig, ax = plt.subplots(figsize=(6, 8))
+    m = ax.pcolormesh(X, Y, Z, shading="auto", cmap="viridis")
+    fig.colorbar(m, ax=ax, label="log10 |det T| (scaled)")
+    r = np.asarray(roots)
+    ax.plot(r.real, r.imag, "r+", ms=10, mew=1.5, label=f"{len(r)} certified roots")
+    ax.set_xlabel("Re λ [1/s]")
+    ax.set_ylabel("Im λ [rad/s]")
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(title, fontsize=8)
+    fig.tight_layout()
+    save(fig, path)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------- shape
+def cmd_shape(args) -> int:
+    from .eigen import newton, root_sensitivity, shape
+
+    prov = _provider(args)
+    lam0 = complex(args.root[0], args.root[1])
+    lam, ok = newton(prov, lam0)
+    if not ok or abs(lam - lam0) > 0.05 * max(1.0, abs(lam0)):
+        raise ModelError(f"no root of det T near {lam0}: Newton went to {lam:.6g} ({'converged' if ok else 'did not converge'}); "
+                         "give a root from 'hpsnet roots'")
+    out = shape(prov, lam, prov.unknowns, prov.mechanical)
+    try:
+        d = root_sensitivity(prov, lam)
+        p = prov.values
+        out["sensitivity"] = {n: {"dre_dp": float(v.real), "dim_dp": float(v.imag), "normalised_im": float((v * p[j]).imag / lam.imag) if lam.imag else 0.0}
+                              for j, (n, v) in enumerate(zip(prov.names, d))}
+    except ModelError:
+        pass
+    if args.plot:
+        _plot_shape(out, args.plot, args.file)
+    if args.json:
+        dump_json(out)
+        return 0
+    print(f"{args.file}: root λ = {lam.real:.6g} {lam.imag:+.6g}j ({abs(lam.imag) / TWO_PI:.4f} Hz), "
+          f"σ_min/σ_max = {out['sigma_ratio']:.1e}, dominant: {out.get('dominant', '-')}")
+    if "mechanical" in out:
+        rows = [[d, v["abs"], float(np.degrees(np.angle(v["re"] + 1j * v["im"])))] for d, v in out["mechanical"].items()]
+        print()
+        print(table(["DOF", "|amplitude| (unit max)", "phase [deg]"], rows, title="mechanical part"))
+    hyd = [[u, v["abs"], float(np.degrees(np.angle(v["re"] + 1j * v["im"])))] for u, v in out["other"].items() if not u.endswith(".v")]
+    if hyd:
+        print()
+        print(table(["unknown", "|amplitude| (per unit of the dominant DOF)", "phase [deg]"], hyd, title="hydraulic part (pressures [Pa], flows [m^3/s])"))
+    if "sensitivity" in out:
+        top = sorted(out["sensitivity"].items(), key=lambda kv: -abs(kv[1]["normalised_im"]))[:8]
+        print()
+        print(table(["parameter", "dRe/dp", "dIm/dp", "(p/Im)·dIm/dp"], [[n, v["dre_dp"], v["dim_dp"], v["normalised_im"]] for n, v in top],
+                    title="root sensitivities (largest)"))
+    return 0
+
+
+def _plot_shape(out, path, title):
+    from .plots import _plt, save
+
+    plt = _plt()
+    if "mechanical" not in out:
+        raise ModelError("no mechanical DOFs to draw")
+    names = list(out["mechanical"])
+    vals = [out["mechanical"][d]["abs"] * np.sign(out["mechanical"][d]["re"] or 1.0) for d in names]
+    fig, ax = plt.subplots(figsize=(7, 3))
+    x = np.arange(len(names))
+    ax.vlines(x, 0, vals, lw=2)
+    ax.plot(x, vals, "o", ms=3)
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xticks(x)
+    ax.set_xticklabels(names, rotation=70, fontsize=7)
+    ax.set_title(f"{title}: mode shape at {out['frequency_hz']:.2f} Hz (λ = {out['root'][0]:.4g}{out['root'][1]:+.5g}j)", fontsize=8)
+    fig.tight_layout()
+    save(fig, path)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------- sweep
+def _factors(spec: str):
+    try:
+        a, b, n = spec.split(":")
+        a, b, n = float(a), float(b), int(n)
+    except ValueError:
+        raise ModelError(f"--factors {spec!r}: use FROM:TO:COUNT, e.g. 0.7:1.3:7") from None
+    if n < 2 or not a > 0 or not b > a:
+        raise ModelError(f"--factors {spec!r}: need 0 < FROM < TO and COUNT >= 2")
+    f = np.linspace(a, b, n)
+    return [float(round(x, 12)) for x in f]
+
+
+def cmd_sweep(args) -> int:
+    from .eigen import continuation
+
+    prov = _provider(args)
+    if args.param not in prov.names:
+        import difflib
+
+        close = difflib.get_close_matches(args.param, prov.names, n=1)
+        raise ModelError(f"unknown parameter {args.param!r}" + (f"; did you mean {close[0]!r}?" if close else f"; parameters: {', '.join(prov.names)}"), file=args.file)
+    factors = _factors(args.factors)
+    if 1.0 not in factors:
+        factors = sorted(set(factors) | {1.0})
+    rect = _rect(args)
+    say = _say(args)
+    res = search(prov, rect, say)
+    roots = res.pairs()
+    roots = roots[roots.imag > 0] if len(roots) else roots
+    if say:
+        say(f"{len(roots)} roots at factor 1; following them over {len(factors)} factors of {args.param}")
+    tr = continuation(prov, roots, prov.names.index(args.param), factors)
+    if args.json:
+        dump_json({"param": args.param, "factors": tr.factors,
+                   "roots": [[{"re": float(z.real), "im": float(z.imag)} for z in row] for row in tr.roots],
+                   "steps": tr.steps})
+        return 0
+    head = ["#"] + [f"{f:g}" for f in tr.factors]
+    rows = [[i + 1] + [f"{z.real:.2f} ± {z.imag:.2f}j" for z in row] for i, row in enumerate(tr.roots)]
+    print(table(head, rows, title=f"{args.file}: roots vs factor on {args.param} ({args.form} form); roots followed by continuation"))
+    return 0
+
+
+# --------------------------------------------------------------------------- coupling
+def cmd_coupling(args) -> int:
+    import sympy as sp
+
+    from .thesis import thesis_form
+
+    tf = thesis_form(args.file, _opts(args), use_cache=not args.no_cache)
+    blocks, defs, zdefs = tf.symbolic_blocks()
+    pr = sp.latex if args.latex else (lambda e: sp.pretty(e, use_unicode=True, wrap_line=False))
+    if args.json:
+        dump_json({k: [[str(e) for e in row] for row in v.tolist()] for k, v in blocks.items()} | {"definitions": {str(k): str(v) for k, v in defs.items()}})
+        return 0
+    print(f"# {args.file}: coupling blocks of the thesis form (eq 5.32); DOFs: {', '.join(tf.dofs)}")
+    print(f"# options: s1={tf.opts.s1}, s2={tf.opts.s2}, c1={tf.opts.c1}, P_U row {'kept' if tf.opts.pu_row else 'dropped'}")
+    for k, v in blocks.items():
+        print(f"\n{k} =")
+        print(pr(v))
+    print("\nwhere")
+    for k, v in defs.items():
+        print(f"  {pr(k)} = {pr(v)}" if not args.latex else f"  {sp.latex(k)} = {sp.latex(v)}")
+    for k, v in zdefs.items():
+        print(f"  {pr(k)} = {pr(v)}" if not args.latex else f"  {sp.latex(k)} = {sp.latex(v)}")
+    print("and T = [[T11, T12], [T21, T22]] is the transfer matrix of the hydraulic chain between "
+          f"the pump and the chamber (eq 5.14), computed from the network at each λ.")
+    return 0
+
+
+def register(add) -> None:
+    def common(p, form=True):
+        p.add_argument("--twist", type=float, default=None, help="valve twist at the operating point [rad] (default 0)")
+        if form:
+            p.add_argument("--form", choices=("network", "thesis"), default="network", help="network (default, physically consistent) or thesis (eq 5.32)")
+        p.add_argument("--s1", choices=("mass", "literal"), default="mass", help="thesis form: M^-1 on S1 (units) or as printed")
+        p.add_argument("--s2", choices=("rod", "relative"), default="rod", help="thesis form: S2 on the rack velocity (printed) or rack - housing")
+        p.add_argument("--c1", choices=("5.24", "list"), default="5.24", help="thesis form: C1 from eq 5.24 or from the list after 5.31")
+        p.add_argument("--no-pu-row", action="store_true", help="thesis form: drop the spurious P_U state (slip 8)")
+        p.add_argument("--progress", action="store_true", help="progress on stderr even with --json")
+
+    p = add("roots", cmd_roots, "certified roots of the characteristic function in a rectangle of the complex plane")
+    p.add_argument("--re", nargs=2, type=float, metavar=("MIN", "MAX"), required=True)
+    p.add_argument("--im", nargs=2, type=float, metavar=("MIN", "MAX"), required=True)
+    p.add_argument("--subsystem", choices=("coupled", "hydraulic"), default="coupled")
+    p.add_argument("--pairs", action="store_true", help="report conjugate pairs once (Im >= 0)")
+    p.add_argument("--map", metavar="PATH.png", help="draw log|det| over the rectangle with the roots marked")
+    common(p)
+    p = add("shape", cmd_shape, "mode shape (mechanical DOFs and hydraulic pressures) and sensitivities at a root")
+    p.add_argument("--root", nargs=2, type=float, metavar=("RE", "IM"), required=True)
+    p.add_argument("--subsystem", choices=("coupled", "hydraulic"), default="coupled")
+    p.add_argument("--plot", metavar="PATH.png")
+    common(p)
+    p = add("sweep", cmd_sweep, "roots against factors on a parameter, followed by continuation (Tables 5.3/5.4)")
+    p.add_argument("--param", required=True)
+    p.add_argument("--factors", default="0.7:1.3:7", help="FROM:TO:COUNT (default 0.7:1.3:7)")
+    p.add_argument("--re", nargs=2, type=float, default=(-200.0, 1.0), metavar=("MIN", "MAX"))
+    p.add_argument("--im", nargs=2, type=float, default=(1.0, 3500.0), metavar=("MIN", "MAX"))
+    common(p)
+    p = add("coupling", cmd_coupling, "the coupling blocks S1-S4 of the thesis form, symbolically")
+    p.add_argument("--latex", action="store_true")
+    common(p, form=False)
