@@ -54,8 +54,32 @@ class NetworkProvider:
         return D
 
 
+def default_inputs(path) -> dict:
+    """Operating inputs declared by the model file: ``[analysis.operating_point] twist = "0.5 deg"``."""
+    import tomllib
+
+    from .units import to_si
+
+    try:
+        raw = tomllib.loads(open(path, encoding="utf-8").read())
+    except (OSError, tomllib.TOMLDecodeError):
+        return {}      # the loader reports these properly
+    table = (raw.get("analysis") or {}).get("operating_point") or {}
+    if not isinstance(table, dict):
+        raise ModelError("[analysis.operating_point] must be a table of inputs, e.g. twist = \"0.5 deg\"", file=str(path))
+    out = {}
+    for k, v in table.items():
+        try:
+            out[k] = to_si(v, "rad" if k == "twist" else "", what=f"[analysis.operating_point] {k}")
+        except ModelError as exc:
+            raise exc.located(file=str(path))
+    return out
+
+
 def provider(path, *, form: str = "network", subsystem: str = "coupled", twist=None, thesis_opts=None, use_cache=True):
-    """The provider for a model file."""
+    """The provider for a model file (operating inputs from the file unless given)."""
+    if twist is None:
+        twist = default_inputs(path).get("twist")
     if form not in ("network", "thesis"):
         raise ModelError(f"unknown form {form!r}; use 'network' or 'thesis'", file=str(path))
     if subsystem not in ("coupled", "hydraulic"):

@@ -16,7 +16,7 @@ import numpy as np
 
 
 def generate(name: str, params: list, outputs: list, *, extra_args: tuple = (), complex_out: bool = False,
-             vectorised: str | None = None) -> str:
+             vectorised: str | None = None, scalar: bool = False) -> str:
     """Source of ``def name(p, *extra_args)`` returning the matrices ``outputs``.
 
     ``params``: sympy symbols bound, in order, to ``p[0], p[1], ...``.
@@ -28,7 +28,12 @@ def generate(name: str, params: list, outputs: list, *, extra_args: tuple = (), 
     import sympy as sp
     from sympy.printing.numpy import NumPyPrinter
 
-    printer = NumPyPrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
+    if scalar:
+        from sympy.printing.pycode import PythonCodePrinter
+
+        printer = PythonCodePrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
+    else:
+        printer = NumPyPrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
     argnames = {}
     for i, s in enumerate(params):
         argnames[s] = sp.Symbol(f"_p{i}")
@@ -76,9 +81,11 @@ def generate(name: str, params: list, outputs: list, *, extra_args: tuple = (), 
 
 def compile_source(source: str, name: str):
     """Turn generated source into a function (no sympy needed)."""
+    import math
+
     import numpy  # noqa: F401  (the generated code refers to numpy.*)
 
-    namespace = {"numpy": np}
+    namespace = {"numpy": np, "math": math}
     code = compile(source, f"<hpsnet-generated {name}>", "exec")
     exec(code, namespace)
     return namespace[name]

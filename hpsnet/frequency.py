@@ -136,9 +136,11 @@ def _op(sym):
     return sp.Symbol(sym.name + "@op")
 
 
-def assemble_network(model, col, prob, subsystem="coupled", exclude=()) -> NetworkSymbolic:
+def assemble_network(model, col, prob, subsystem="coupled", exclude=(), eliminate=True) -> NetworkSymbolic:
     """``exclude``: components left out entirely (their flows, residuals and variables) --
-    used to cut a sub-network at its terminals (the thesis form's pump-to-cylinder chain)."""
+    used to cut a sub-network at its terminals (the thesis form's pump-to-cylinder chain);
+    ``eliminate=False`` keeps every row and unknown (a cut network is driven at its
+    terminals, so the singleton eliminations, valid for the homogeneous problem, are not)."""
     import sympy as sp
 
     exclude = set(exclude)
@@ -279,7 +281,8 @@ def assemble_network(model, col, prob, subsystem="coupled", exclude=()) -> Netwo
         T[:nU, :nU] = T[:nU, :nU] + mech_rows
 
     # ---- exact structural eliminations (singleton rows/columns with numeric constants)
-    T, unknowns, kinds, labels = _eliminate_singletons(T, unknowns, kinds, labels)
+    if eliminate:
+        T, unknowns, kinds, labels = _eliminate_singletons(T, unknowns, kinds, labels)
     params = [col.psym[n] for n in model.symbols]
     pset = set(params) | {s}
     op_syms = sorted({x for e in T for x in e.free_symbols if x not in pset}, key=lambda x: x.name)
@@ -442,7 +445,7 @@ class CompiledNetwork:
         self.row_scale, self.col_scale = r, c
 
 
-def compile_network(model, subsystem="coupled", steady=None, exclude=()) -> CompiledNetwork:
+def compile_network(model, subsystem="coupled", steady=None, exclude=(), eliminate=True) -> CompiledNetwork:
     """Derive and compile T(s) (and the steady-state solver, unless ``steady`` is given)."""
     import sympy as sp
 
@@ -452,7 +455,7 @@ def compile_network(model, subsystem="coupled", steady=None, exclude=()) -> Comp
 
     col = collect(model)
     prob = steady_problem(model, col, check=False)
-    ns = assemble_network(model, col, prob, subsystem, exclude=exclude)
+    ns = assemble_network(model, col, prob, subsystem, exclude=exclude, eliminate=eliminate)
     if ns.op_syms:
         # the small-signal model needs an operating point: the network must have one
         prob.check_structure(model, col)

@@ -37,7 +37,7 @@ Algorithm
    * the Simpson integral of ``f'/f`` over the segment (an *independent*
      estimate of ``Delta log f``) agrees with the phase change (to 0.02 rad)
      and with the change of ``log|det T|`` (to 0.02 + 2 %);
-   * ``|segment| * |f'/f| <= 1.5`` at the three samples (a zero of ``f`` at
+   * ``|segment| * |f'/f| <= 2`` at the three samples (a zero of ``f`` at
      distance ``d`` contributes ``1/d`` to ``|f'/f|``, so segments are never
      long compared with their distance to a zero that dominates ``f'/f``).
 
@@ -163,7 +163,7 @@ _ONE = 1 << _P
 _PHASE_MAX = math.pi / 4     # max phase change over half a segment
 _CONS_ABS = 0.02             # Simpson vs phase agreement (rad)
 _CONS_REL = 0.02             # Simpson vs log|det| agreement (relative part)
-_G_MAX = 1.5                 # |segment| * |f'/f| bound
+_G_MAX = 2.0                 # |segment| * |f'/f| bound (a zero at distance d: segments <= 2d)
 _EDGE_DEPTH = 44             # finest segment = side * 2^-44 before "root on edge"
 _MIN_LEVEL = 4               # outer sides start with 2^4 segments
 _CUT_FRACTIONS = [(1, 2), (7, 16), (9, 16), (3, 8), (5, 8), (13, 32), (19, 32),
@@ -910,7 +910,7 @@ def count_roots(T, dT, rect):
     return root.count, search.ev.evaluations
 
 
-def find_roots(T: Callable, dT: Callable, rect, *, max_per_box: int = 4, tol: float = 1e-12,
+def find_roots(T: Callable, dT: Callable, rect, *, max_per_box: int = 6, tol: float = 1e-12,
                max_depth: int = 30, max_roots: int = 200,
                progress: Optional[Callable[[str], None]] = None) -> RootResult:
     """Find all zeros of det T(s) in ``rect = (re_min, re_max, im_min, im_max)``.

@@ -288,7 +288,7 @@ def thesis_form(path, opts: ThesisOptions | None = None, *, twist=None, use_cach
     k = cache.key(text)
     chain = cache.get(k, "thesis-chain") if use_cache else None
     if chain is None:
-        chain = compile_network(model, "hydraulic", exclude=(cU, cD))
+        chain = compile_network(model, "hydraulic", exclude=(cU, cD), eliminate=False)
         if use_cache:
             cache.put(k, "thesis-chain", chain)
     chain.file = str(path)

@@ -1,0 +1,1278 @@
+"""Time-domain simulation of the whole nonlinear network (SPEC §7, issue 4).
+
+Residual generation
+-------------------
+Every component writes its ``equations`` (time domain: nothing frozen, friction
+flows ``linear=False`` included).  From the same symbols as the other analyses:
+
+1. **Mechanics.**  The ideal constraints are eliminated exactly as in
+   :func:`hpsnet.mechanics.assemble` (it is called and its node coordinates
+   reused): every mechanical node potential is ``x = T·u + x_p(t)``, its
+   velocity ``T·u̇ + ẋ_p`` and acceleration ``T·ü + ẍ_p``; a prescribed motion
+   (a ``SpeedSource``) lives in ``x_p(t)``.  The node balances (all flows,
+   hydraulic forces and friction included) projected with ``Tᵀ`` give one
+   equation per DOF.  The states are the DOF displacements ``u`` and
+   velocities ``w = u̇``.  A massless node that ``assemble`` condenses
+   statically must carry stiffness only: a hydraulic force there is rejected.
+2. **Hydraulics.**  Node pressures and component variables (``eq.variable``)
+   are the candidate unknowns; the equations are the hydraulic node balances
+   and the components' residuals.  An unknown whose time derivative appears
+   (``eq.v`` of a hydraulic port, ``eq.der(var)``) is a *differential* state;
+   the others are *algebraic*.
+3. **Exact algebraic reductions** (no fudge volumes):
+
+   * *pins*: an equation that involves a single unknown, linearly, and
+     otherwise only t and parameters (a tank: ``p = 0``) is solved for it
+     symbolically and substituted everywhere -- its derivative too, so a pipe
+     end's capacitance at a tank is handled exactly;
+   * *outputs*: an algebraic unknown that appears in exactly one (algebraic)
+     equation, linearly (the tank's flow), influences nothing else; the
+     equation is removed from the system and solved explicitly afterwards.
+
+4. **Form.**  The remaining equations are ``A·ẏ_d + b(t, y, z) = 0`` (rows
+   with a derivative, ``A`` must depend on parameters only: masses,
+   capacitances, inductances) and ``g(t, y, z) = 0`` (the rest).  When there
+   are no algebraic unknowns left this is the explicit ODE
+   ``ẏ = f(t, y; p)``.  Otherwise (a junction without capacitance, e.g. a
+   valve fed straight from a pump, thesis Fig. 3.10) the system is treated as
+   a semi-explicit **index-1 DAE**: at every right-hand-side call ``g = 0`` is
+   solved for ``z`` by Newton's method (analytic ``∂g/∂z``, warm-started,
+   converged to round-off), and the outer solver gets the exact
+   implicit-function Jacobian ``df/dy = −A⁻¹(b_y − b_z g_z⁻¹ g_y)``.
+   A singular ``g_z`` (index > 1) is reported, not patched.
+
+The right-hand side, the algebraic residual, their sparse Jacobian blocks
+(scipy CSC, pattern from the symbols) and the output signals are generated
+with common-subexpression elimination (:mod:`hpsnet.codegen`) and cached
+(:mod:`hpsnet.cache`, keyed by the model text, the code version and the
+scenario).  The framework never names a component.
+
+Integration
+-----------
+``scipy.integrate`` stiff solvers stepped one step at a time (so that progress
+is reported, partial results kept and blow-ups located); default ``BDF``
+with the analytic sparse Jacobian (measured fastest at equal accuracy on the
+hydraulic demo: see the module's ``METHODS`` note and the closing report);
+``Radau`` and ``LSODA`` (dense Jacobian) are selectable per scenario
+(``method``).  Output is sampled from the solver's dense output on a uniform
+grid (``sample_rate``, default 20 kHz).
+
+Scenarios (model file)
+----------------------
+``[scenarios.NAME]`` keys::
+
+    t_end       = 2.0                          # s, > 0 (required)
+    description = "..."
+    set         = { "pump.speed_rpm" = "1200 rpm", "driver.tau" = "ramp(0, 0.8, 2, 4)",
+                    "K_B" = "100 N*m/rad" }    # component.param or model parameter:
+                                               # a quantity, a number (SI) or an expression of t
+    outputs     = ["rack", "twist_angle"]      # columns of the result (default: all)
+    rtol = 1e-6 ; atol = 1e-9                  # atol: one number for every state (default: per-state scales)
+    sample_rate = 20000                        # Hz, output grid
+    method      = "Radau"                      # Radau (default) | BDF | LSODA
+    max_step    = 1e-3                         # s (default: none)
+    start       = "steady"                     # "steady": hydraulic states at their steady state at t = 0
+                                               # with the mechanics at rest; "rest": every state zero
+    initial     = { "rack" = 0.001, "rack.v" = 0.0 }   # initial values of named states
+    plot        = [["steering_wheel", "pinion"], ["twist_angle"]]   # panels of --plot
+
+Derived signals: ``[analysis.signals]`` (model-wide) and
+``[scenarios.NAME.signals]`` (per scenario, adding to / replacing the
+model-wide ones), ``name = "expression"``.  Names usable in an expression:
+``t``; model parameters (``K_B``) and component parameters
+(``cylinder.piston_area``); DOF names (``rack``, ``tyre_L.patch``) and their
+velocities (``rack.v``); any port ``component.port`` (its node's angle,
+displacement or pressure; ``component.port.v`` for a mechanical velocity);
+hydraulic node ids; component variables (``tank.q``); reactions of
+single-node constraints (``wheel_input.torque``, ``body.force``); signals
+defined before.  Example (``hps_typical``)::
+
+    [analysis.signals]
+    twist_angle = "valve.spool - valve.sleeve"
+    boost_force = "cylinder.piston_area*(cylinder.A - cylinder.B)"
+    cylinder_pressure = "cylinder.A - cylinder.B"
+"""
+from __future__ import annotations
+
+import copy
+import difflib
+import hashlib
+import json
+import math
+import re
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import cache
+from .errors import ModelError
+
+SCENARIO_KEYS = ("t_end", "description", "set", "outputs", "rtol", "atol", "sample_rate", "method", "max_step",
+                 "start", "initial", "signals", "plot")
+METHODS = ("BDF", "Radau", "LSODA")
+DEFAULT_SAMPLE_RATE = 20000.0
+DEFAULT_RTOL = 1e-6
+#: typical magnitudes per state kind, used for the default absolute tolerances (atol_i = rtol·scale_i)
+_KIND_SCALE = {"rot": 1e-2, "rot.v": 1e-1, "trans": 1e-4, "trans.v": 1e-3, "hyd": 1e5}
+
+
+class IntegrationError(ModelError):
+    """The integration failed (step size underflow, non-finite state, inner solve)."""
+
+    def __init__(self, message, *, file=None, where=None, t_reached=None, state=None, partial=None):
+        super().__init__(message, file=file, where=where)
+        self.t_reached = t_reached
+        self.state = state
+        self.partial = partial
+
+
+def _suggest(name, options):
+    close = difflib.get_close_matches(name, list(options), n=1)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+# =========================================================================== scenarios
+@dataclass
+class Scenario:
+    name: str
+    t_end: float
+    description: str = ""
+    set: dict = field(default_factory=dict)
+    outputs: list | None = None
+    rtol: float = DEFAULT_RTOL
+    atol: float | None = None
+    sample_rate: float = DEFAULT_SAMPLE_RATE
+    method: str = "Radau"
+    max_step: float = math.inf
+    start: str = "steady"
+    initial: dict = field(default_factory=dict)
+    signals: dict = field(default_factory=dict)     # merged: model-wide then scenario
+    plot: list | None = None
+
+    def structure_key(self) -> str:
+        """What the derivation depends on (beyond the model text)."""
+        d = {"set": self.set, "signals": self.signals, "outputs": self.outputs}
+        return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def _model_signals(raw) -> dict:
+    out = {}
+    an = raw.get("analysis", {})
+    if isinstance(an, dict) and isinstance(an.get("signals"), dict):
+        out.update(an["signals"])
+    if isinstance(raw.get("signals"), dict):   # accepted too, should the loader allow a [signals] section
+        out.update(raw["signals"])
+    return out
+
+
+def scenario_names(raw) -> list[str]:
+    sc = raw.get("scenarios", {})
+    return [k for k, v in sc.items() if isinstance(v, dict)] if isinstance(sc, dict) else []
+
+
+def read_scenario(raw: dict, name: str | None, file: str | None = None, *, t_end: float | None = None) -> Scenario:
+    """Validate ``[scenarios.NAME]`` (``name=None``: an empty default scenario, t_end required)."""
+    names = scenario_names(raw)
+    if name is None:
+        tab = {}
+        name = "default"
+        where = "simulation"
+    else:
+        if name not in names:
+            hint = _suggest(name, names)
+            raise ModelError(f"unknown scenario {name!r}{hint}; scenarios: {', '.join(names) or 'none (add [scenarios.NAME])'}",
+                             file=file, where="--scenario")
+        tab = raw["scenarios"][name]
+        where = f"[scenarios.{name}]"
+    for k in tab:
+        if k not in SCENARIO_KEYS:
+            raise ModelError(f"unknown key {k!r}{_suggest(k, SCENARIO_KEYS)}; keys: {', '.join(SCENARIO_KEYS)}", file=file, where=where)
+
+    def num(key, default, *, positive=True):
+        v = tab.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ModelError(f"{key} must be a number, got {v!r}", file=file, where=f"{where} {key}")
+        v = float(v)
+        if positive and not v > 0:
+            raise ModelError(f"{key} must be > 0, got {v:g}", file=file, where=f"{where} {key}")
+        return v
+
+    if t_end is None:
+        if "t_end" not in tab:
+            raise ModelError("t_end is missing (the simulated time in s)", file=file, where=where)
+        te = num("t_end", None)
+    else:
+        if not (isinstance(t_end, (int, float)) and t_end > 0):
+            raise ModelError(f"t_end must be > 0, got {t_end:g}", file=file, where="--t-end")
+        te = float(t_end)
+        if "t_end" in tab:
+            num("t_end", None)
+    sc = Scenario(name=name, t_end=te, description=str(tab.get("description", "")))
+    sset = tab.get("set", {})
+    if not isinstance(sset, dict):
+        raise ModelError("set must be a table { \"component.param\" = value, ... }", file=file, where=f"{where} set")
+    sc.set = dict(sset)
+    outs = tab.get("outputs")
+    if outs is not None:
+        if not isinstance(outs, list) or not all(isinstance(o, str) for o in outs):
+            raise ModelError("outputs must be a list of signal names", file=file, where=f"{where} outputs")
+        sc.outputs = list(outs)
+    sc.rtol = num("rtol", DEFAULT_RTOL)
+    if "atol" in tab:
+        sc.atol = num("atol", None)
+    sc.sample_rate = num("sample_rate", DEFAULT_SAMPLE_RATE)
+    sc.max_step = num("max_step", math.inf)
+    m = tab.get("method", "Radau")
+    if m not in METHODS:
+        raise ModelError(f"method must be one of {', '.join(METHODS)}, got {m!r}", file=file, where=f"{where} method")
+    sc.method = m
+    st = tab.get("start", "steady")
+    if st not in ("steady", "rest"):
+        raise ModelError(f"start must be 'steady' or 'rest', got {st!r}", file=file, where=f"{where} start")
+    sc.start = st
+    ini = tab.get("initial", {})
+    if not isinstance(ini, dict) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in ini.values()):
+        raise ModelError("initial must be a table { \"state\" = number (SI), ... }", file=file, where=f"{where} initial")
+    sc.initial = {k: float(v) for k, v in ini.items()}
+    sigs = _model_signals(raw)
+    own = tab.get("signals", {})
+    if not isinstance(own, dict):
+        raise ModelError("signals must be a table { name = \"expression\" }", file=file, where=f"{where} signals")
+    sigs.update(own)
+    for k, v in sigs.items():
+        if not isinstance(v, str):
+            raise ModelError(f"signal {k!r} must be an expression (a string), got {v!r}", file=file, where=f"signals {k!r}")
+        if not re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", k):
+            raise ModelError(f"signal name {k!r} is not an identifier", file=file, where=f"signals {k!r}")
+    sc.signals = sigs
+    plot = tab.get("plot")
+    if plot is not None:
+        if not (isinstance(plot, list) and all(isinstance(p, list) and all(isinstance(s, str) for s in p) for p in plot)):
+            raise ModelError("plot must be a list of panels, each a list of signal names", file=file, where=f"{where} plot")
+        sc.plot = plot
+    return sc
+
+
+def apply_set(model, sc: Scenario):
+    """A copy of ``model`` with the scenario's ``set`` overrides applied (validated)."""
+    from .model import ParamValue
+    from .units import to_si
+
+    m = copy.copy(model)
+    m.components = {k: copy.copy(c) for k, c in model.components.items()}
+    for c in m.components.values():
+        c.values = dict(c.values)
+    m.params = {k: dict(v) for k, v in model.params.items()}
+    m.symbols = dict(model.symbols)
+    m.symbol_units = dict(model.symbol_units)
+    base = f"[scenarios.{sc.name}] set"
+    allowed_expr = None
+    for key, val in sc.set.items():
+        where = f"{base} {key!r}"
+        if isinstance(val, bool) or not isinstance(val, (int, float, str)):
+            raise ModelError(f"expected a quantity, a number (SI) or an expression of t, got {val!r}", file=model.file, where=where)
+        if "." not in key:
+            if key not in m.symbols:
+                raise ModelError(f"unknown parameter {key!r}{_suggest(key, m.symbols)}; give component.param or a model parameter",
+                                 file=model.file, where=where)
+            unit = m.symbol_units.get(key, "")
+            v = float(val) if not isinstance(val, str) else to_si(val, unit, what=where)
+            m.symbols[key] = v
+            for cname, pvs in m.params.items():
+                for pname, pv in pvs.items():
+                    if pv.symbol == key:
+                        m.components[cname].values[pname] = v
+            continue
+        cname, _, pname = key.partition(".")
+        if cname not in m.components:
+            raise ModelError(f"unknown component {cname!r}{_suggest(cname, m.components)}", file=model.file, where=where)
+        comp = m.components[cname]
+        spec = comp.parameters.get(pname)
+        if spec is None:
+            raise ModelError(f"component {cname!r} ({comp.type_name()}) has no parameter {pname!r}{_suggest(pname, comp.parameters)}; "
+                             f"parameters: {', '.join(comp.parameters) or 'none'}", file=model.file, where=where)
+        value = None
+        if isinstance(val, (int, float)):
+            value = float(val)
+        elif not spec.expression:
+            try:
+                value = to_si(val, spec.unit, what=where)
+            except ModelError:
+                value = None   # not a quantity: an expression of t
+        if value is not None and not spec.expression:
+            if spec.positive and not value > 0:
+                raise ModelError(f"must be positive, got {value:g} {spec.unit}", file=model.file, where=where)
+            if spec.nonnegative and value < 0:
+                raise ModelError(f"must not be negative, got {value:g} {spec.unit}", file=model.file, where=where)
+            sym = f"{cname}.{pname}"
+            m.symbols[sym] = value
+            m.symbol_units[sym] = spec.unit
+            m.params[cname][pname] = ParamValue(sym, value)
+            comp.values[pname] = value
+            for bad, msg in type(comp).validate({k: v for k, v in comp.values.items()}):
+                raise ModelError(msg, file=model.file, where=f"{where} (component {cname!r}: parameter {bad!r})")
+            continue
+        text = repr(value) if value is not None else str(val)
+        if allowed_expr is None:
+            import sympy as sp
+
+            allowed_expr = {n: sp.Symbol(n) for n in m.symbols}
+            allowed_expr["t"] = sp.Symbol("t")
+        from .mechanics import _parse_expression
+
+        _parse_expression(text, allowed_expr, where).__class__  # validate now, with the scenario named
+        m.params[cname][pname] = ParamValue(None, None, text)
+        comp.values[pname] = None
+    return m
+
+
+# =========================================================================== symbolic derivation
+_DOTTED = re.compile(r"(?<![\w.])([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)+)")
+
+
+def parse_signal(text: str, namespace: dict, where: str):
+    """Parse ``text`` with names from ``namespace`` (name -> sympy expression)."""
+    import sympy as sp
+
+    from .mechanics import _parse_expression
+
+    holders, back = {}, {}
+
+    def rep(mo):
+        name = mo.group(1)
+        if name not in holders:
+            holders[name] = f"__n{len(holders)}"
+            back[holders[name]] = name
+        return holders[name]
+
+    if not isinstance(text, str):
+        raise ModelError(f"expected an expression (string), got {text!r}", where=where)
+    t2 = _DOTTED.sub(rep, text)
+    plain = set(re.findall(r"(?<![\w.])([A-Za-z_]\w*)", t2))
+    allowed = {"t": sp.Symbol("t")}
+    for h in holders.values():
+        allowed[h] = sp.Symbol(h)
+    for n in plain:
+        if n in namespace:
+            allowed[n] = sp.Symbol(n)
+    try:
+        expr = _parse_expression(t2, allowed, where)
+    except ModelError as exc:
+        msg = exc.message
+        for h, n in back.items():
+            msg = msg.replace(h, n)
+        msg = re.sub(r"; allowed: t and the model parameters", "; names: t, parameters, DOFs (and NAME.v), ports (component.port), "
+                     "node ids, component variables, reactions, earlier signals", msg)
+        raise ModelError(msg.replace(t2, text), where=where) from None
+    unknown = [back.get(s.name, s.name) for s in expr.free_symbols if back.get(s.name, s.name) not in namespace and s.name != "t"]
+    if unknown:
+        close = "".join(_suggest(u, namespace) for u in unknown[:1])
+        raise ModelError(f"expression {text!r} uses unknown name(s) {', '.join(sorted(unknown))}{close}", where=where)
+    sub = {}
+    for s in expr.free_symbols:
+        n = back.get(s.name, s.name)
+        if n != "t":
+            sub[s] = namespace[n]
+    return expr.xreplace(sub)
+
+
+def _drop_delta(e):
+    import sympy as sp
+
+    if e.has(sp.DiracDelta):
+        e = e.replace(sp.DiracDelta, lambda *a: sp.Integer(0))
+    return e
+
+
+@dataclass
+class TimeSymbolic:
+    """The network's time-domain equations in symbols (before code generation)."""
+
+    params: list
+    t: Any
+    y: list                  # state symbols: u, w, differential hydraulic/variable states
+    z: list                  # algebraic unknowns (inner Newton)
+    n_mech: int
+    dofs: list
+    dof_kinds: list
+    dsyms: list              # derivative symbols of y[n_mech:] (ü, ṗ, var')
+    A: Any                   # sympy Matrix n_d x n_d (parameters only)
+    b: list                  # n_d expressions
+    g: list                  # n_a expressions
+    state_kinds: list        # per y: "rot", "rot.v", "trans", "trans.v", "hyd", "var:<prefix>"
+    namespace: dict          # name -> expression in (t, p, y, z)
+    columns: list            # default output column names
+    outputs_only: dict       # solved algebraic unknowns -> explicit expression
+
+
+def derive(model, sc: Scenario) -> TimeSymbolic:
+    import sympy as sp
+
+    from .component import Equations
+    from .mechanics import jacobian
+    from .operating import _set_params
+
+    t = sp.Symbol("t")
+    psym = {name: sp.Symbol(name) for name in model.symbols}
+    allowed = dict(psym)
+    allowed["t"] = t
+    node_syms = {nid: (sp.Symbol(nid), sp.Symbol(nid + "'"), sp.Symbol(nid + "''")) for nid in model.nodes}
+    flows = {nid: [] for nid in model.nodes}
+    residuals, variables, var_owner = [], [], {}
+    single_constraints = []   # (component, node) of constraints on one mechanical node
+    for cname, comp in model.components.items():
+        try:
+            _set_params(model, comp, cname, psym, allowed)
+        except ModelError as exc:
+            raise exc.located(file=model.file)
+        local = {p: model.port_node[(cname, p)] for p in comp.ports}
+        local.update({i: model.port_node[(cname, i)] for i in comp.internal})
+        eq = Equations(comp, local, node_syms, t, sp)
+        try:
+            comp.equations(eq)
+        except ModelError as exc:
+            raise exc.located(file=model.file, where=f"component {cname!r}")
+        for ft in eq.flows:
+            flows[ft.node].append((cname, sp.sympify(ft.expr)))
+        for r in eq.residuals:
+            residuals.append((cname, sp.sympify(r)))
+        for v in eq.variables:
+            variables.append(v)
+            var_owner[v] = cname
+        if len(eq.residuals) != len(eq.variables):
+            raise model.error(f"equations declare {len(eq.variables)} internal variable(s) but {len(eq.residuals)} residual(s)",
+                              where=f"component {cname!r}")
+        for c in eq.constraints:
+            ns = [n for n in set(local.values()) if node_syms[n][0] in sp.sympify(c).free_symbols]
+            if len(ns) == 1:
+                single_constraints.append((cname, ns[0]))
+
+    mech = [n for n in model.nodes if model.node_kind[n].mechanical]
+    hyd = [n for n in model.nodes if not model.node_kind[n].mechanical]
+    sub = {}
+    u_syms, w_syms, a_syms, dofs, kinds = [], [], [], [], []
+    R_rows = []
+    node_x, node_v = {}, {}
+    if mech:
+        from .mechanics import assemble
+
+        sysm = assemble(model)
+        dofs = list(sysm.dofs)
+        kinds = list(sysm.kinds)
+        u_syms = list(sysm.u)
+        a_syms = list(sysm.udd)
+        w_syms = [sp.Symbol(d + ".v") for d in dofs]
+        ud_to_w = dict(zip(sysm.ud, w_syms))
+        xq = sp.Matrix([sysm.node_coords[n] for n in mech])
+        Tfull = jacobian(list(xq), u_syms)
+        xp = xq - Tfull * sp.Matrix(u_syms)
+        xpd = xp.diff(t).applyfunc(_drop_delta)
+        xpdd = xpd.diff(t).applyfunc(_drop_delta)
+        vq = Tfull * sp.Matrix(w_syms) + xpd
+        aq = Tfull * sp.Matrix(a_syms) + xpdd
+        for i, n in enumerate(mech):
+            sub[node_syms[n][0]] = xq[i]
+            sub[node_syms[n][1]] = vq[i]
+            sub[node_syms[n][2]] = aq[i]
+            node_x[n] = xq[i]
+            node_v[n] = vq[i]
+        del ud_to_w
+    hyd_x = {node_syms[n][0] for n in hyd}
+    var_set = set(variables)
+    for n in hyd:
+        a = node_syms[n][2]
+        for cname, e in flows[n]:
+            if a in e.free_symbols:
+                raise model.error("a hydraulic flow depends on the second derivative of a pressure", where=f"component {cname!r}")
+    # mechanical rows
+    mech_balance = {}
+    for n in mech:
+        mech_balance[n] = sum((e for (_, e) in flows[n]), sp.Integer(0)).xreplace(sub)
+    if mech:
+        for cn in sysm.condensed:
+            if mech_balance[cn].free_symbols & (hyd_x | var_set):
+                raise model.error(f"node {cn!r} has no inertia but carries a hydraulic force; add an Inertia/Mass there", where=f"node {cn!r}")
+        rvec = sp.Matrix([mech_balance[n] for n in mech])
+        R = Tfull.T * rvec
+        R_rows = [R[i] for i in range(R.shape[0])]
+    # hydraulic rows
+    H_rows = [sum((e for (_, e) in flows[n]), sp.Integer(0)).xreplace(sub) for n in hyd]
+    C_rows = [r.xreplace(sub) for (_, r) in residuals]
+    rows = R_rows + H_rows + C_rows
+    row_names = [f"DOF {d!r}: force balance" for d in dofs] + [f"node {n!r}: flow balance" for n in hyd] + \
+                [f"component {c!r}: residual" for (c, _) in residuals]
+
+    unknowns = [node_syms[n][0] for n in hyd] + variables
+    der_of = {}
+    for n in hyd:
+        der_of[node_syms[n][0]] = node_syms[n][1]
+    for v in variables:
+        der_of[v] = sp.Symbol(v.name + "'")
+    pset = set(psym.values()) | {t}
+
+    # ---- pins: single-unknown linear equations in t and parameters only
+    pins = {}
+    changed = True
+    live = list(range(len(rows)))
+    while changed:
+        changed = False
+        for i in list(live):
+            if i < len(R_rows):
+                continue
+            fs = rows[i].free_symbols
+            us = [s for s in fs if s in der_of and s not in pins]
+            if len(us) != 1 or not (fs - {us[0]}) <= pset:
+                continue
+            x = us[0]
+            c1 = sp.diff(rows[i], x)
+            if c1.free_symbols & {x} or c1 == 0:
+                continue
+            val = sp.simplify(-rows[i].xreplace({x: 0}) / c1)
+            pins[x] = val
+            dsub = {x: val, der_of[x]: _drop_delta(sp.diff(val, t))}
+            live.remove(i)
+            for j in live:
+                if rows[j].has(x) or rows[j].has(der_of[x]):
+                    rows[j] = rows[j].xreplace(dsub)
+            changed = True
+    unknowns = [u for u in unknowns if u not in pins]
+    dset = {der_of[u] for u in unknowns}
+    diff_states = [u for u in unknowns if any(der_of[u] in rows[i].free_symbols for i in live)]
+    alg = [u for u in unknowns if u not in set(diff_states)]
+    a_set = set(a_syms)
+    drow = [i for i in live if rows[i].free_symbols & (dset | a_set)]
+    arow = [i for i in live if i not in set(drow)]
+    # ---- outputs: algebraic unknowns in exactly one algebraic equation, linearly
+    outputs_only = {}
+    order = []
+    changed = True
+    while changed:
+        changed = False
+        for z in list(alg):
+            where_ = [i for i in drow + arow if z in rows[i].free_symbols]
+            if len(where_) != 1 or where_[0] not in arow:
+                continue
+            i = where_[0]
+            c1 = sp.diff(rows[i], z)
+            if c1 == 0 or z in c1.free_symbols:
+                continue
+            outputs_only[z] = -rows[i].xreplace({z: 0}) / c1
+            order.append(z)
+            alg.remove(z)
+            arow.remove(i)
+            changed = True
+    n_d = len(w_syms) + len(diff_states)
+    if len(drow) != n_d or len(arow) != len(alg):
+        raise model.error(
+            f"the time-domain equations are not of index 1: {len(drow)} equation(s) with a time derivative for {n_d} "
+            f"differential state(s), {len(arow)} algebraic equation(s) for {len(alg)} algebraic unknown(s) "
+            f"({', '.join(str(a) for a in alg) or 'none'}); check for a node whose pressure is fixed twice or not at all")
+    dsyms = list(a_syms) + [der_of[u] for u in diff_states]
+    Erows = [rows[i] for i in drow]
+    A = jacobian(Erows, dsyms)
+    # order the rows so that a (permuted) diagonal A becomes diagonal: row k holds the derivative of state k
+    nz = [[j for j in range(A.shape[1]) if A[i, j] != 0] for i in range(A.shape[0])]
+    if all(len(c) == 1 for c in nz) and sorted(c[0] for c in nz) == list(range(len(nz))):
+        perm = sorted(range(len(nz)), key=lambda i: nz[i][0])
+        Erows = [Erows[i] for i in perm]
+        drow = [drow[i] for i in perm]
+        A = jacobian(Erows, dsyms)
+    zero_d = {d: 0 for d in dsyms}
+    b = [e.xreplace(zero_d) for e in Erows]
+    states = set(u_syms) | set(w_syms) | set(diff_states) | set(alg) | {t}
+    for e in A:
+        if e.free_symbols & states:
+            raise model.error("a mass, capacitance or inductance depends on the state or on time: not supported by the time-domain solver")
+    for i, e in enumerate(b):
+        if e.free_symbols & (dset | a_set):
+            raise model.error(f"{row_names[drow[i]]}: the equation is not linear in the time derivatives")
+    g = [rows[i] for i in arow]
+
+    # ---- output namespace
+    def full(e):
+        e = e.xreplace(pins)
+        # outputs may reference each other: substitute until none left
+        for _ in range(len(order) + 1):
+            if not (e.free_symbols & set(outputs_only)):
+                break
+            e = e.xreplace(outputs_only)
+        return e
+
+    for z in list(outputs_only):
+        outputs_only[z] = full(outputs_only[z])
+    ns = {}
+    for name, p in psym.items():
+        ns[name] = p
+    for cname, pvs in model.params.items():
+        for pname, pv in pvs.items():
+            key = f"{cname}.{pname}"
+            if pv.symbol is not None:
+                ns.setdefault(key, psym[pv.symbol])
+            elif pv.value is not None:
+                ns.setdefault(key, sp.Float(pv.value))
+    node_expr = {}
+    for n in mech:
+        node_expr[n] = node_x[n]
+    for n in hyd:
+        node_expr[n] = full(node_syms[n][0])
+    for n in model.nodes:
+        ns[n] = node_expr[n]
+        if n in node_v:
+            ns[n + ".v"] = node_v[n]
+    for (c, p), n in model.port_node.items():
+        ns[f"{c}.{p}"] = node_expr[n]
+        if n in node_v:
+            ns[f"{c}.{p}.v"] = node_v[n]
+    for v in variables:
+        ns[v.name] = full(v)
+    for d, u, w in zip(dofs, u_syms, w_syms):
+        ns[d] = u
+        ns[d + ".v"] = w
+    reactions = []
+    for cname, n in single_constraints:
+        kind = model.node_kind[n]
+        others = [e for (c, e) in flows[n] if c != cname]
+        react = sum(others, sp.Integer(0)).xreplace(sub)
+        react = full(react)
+        rname = f"{cname}.{kind.flow}"
+        if react.free_symbols & a_set:
+            # the reaction needs the accelerations: leave it out rather than lag it
+            continue
+        ns[rname] = react
+        reactions.append(rname)
+    columns = list(dofs) + [d + ".v" for d in dofs] + list(hyd) + reactions
+    for sname, text in sc.signals.items():
+        where = f"signals {sname!r}"
+        try:
+            ns[sname] = parse_signal(text, ns, where)
+        except ModelError as exc:
+            raise exc.located(file=model.file)
+        columns.append(sname)
+    y = list(u_syms) + list(w_syms) + list(diff_states)
+    skinds = [k for k in kinds] + [k + ".v" for k in kinds]
+    for u in diff_states:
+        if u in hyd_x:
+            skinds.append("hyd")
+        else:
+            local = u.name.split(".", 1)[1] if "." in u.name else u.name
+            skinds.append("var:" + re.sub(r"[^A-Za-z_]", "", local))
+    return TimeSymbolic(params=[psym[n] for n in model.symbols], t=t, y=y, z=alg, n_mech=len(u_syms), dofs=dofs,
+                        dof_kinds=kinds, dsyms=dsyms, A=A, b=b, g=g, state_kinds=skinds, namespace=ns, columns=columns,
+                        outputs_only=outputs_only)
+
+
+# =========================================================================== compiled form
+def _sparse_entries(rows_exprs, syms):
+    """[(i, j, ∂row_i/∂sym_j)] of the structurally non-zero entries."""
+    import sympy as sp
+
+    idx = {s: j for j, s in enumerate(syms)}
+    out = []
+    for i, e in enumerate(rows_exprs):
+        for s in sorted(e.free_symbols & set(idx), key=lambda s: idx[s]):
+            d = sp.diff(e, s)
+            if d != 0:
+                out.append((i, idx[s], d))
+    return out
+
+
+@dataclass
+class CompiledTime:
+    file: str
+    model_name: str
+    scenario: Scenario
+    params: list[str]
+    values: np.ndarray
+    states: list[str]
+    algebraic: list[str]
+    n_mech: int
+    dofs: list[str]
+    state_kinds: list[str]
+    columns: list[str]
+    sources: dict
+    patterns: dict                 # name -> (rows, cols, shape)
+    a_diagonal: bool = False
+    _fns: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __getstate__(self):
+        d = dict(self.__dict__)
+        d["_fns"] = {}
+        return d
+
+    def _fn(self, name):
+        f = self._fns.get(name)
+        if f is None:
+            from .codegen import compile_source
+
+            f = self._fns[name] = compile_source(self.sources[name], name)
+        return f
+
+    def param_vector(self, values: dict | None = None) -> np.ndarray:
+        p = self.values.copy()
+        for k, v in (values or {}).items():
+            try:
+                p[self.params.index(k)] = float(v)
+            except ValueError:
+                raise ModelError(f"unknown parameter {k!r}{_suggest(k, self.params)}", file=self.file) from None
+        return p
+
+    def _sparse(self, name, data):
+        """CSC matrix from the generated non-zero values (pattern fixed at derivation)."""
+        import scipy.sparse as sps
+
+        csc = self._fns.get(("csc", name))
+        if csc is None:
+            rows, cols, shape = self.patterns[name]
+            order = np.lexsort((rows, cols))
+            indptr = np.searchsorted(cols[order], np.arange(shape[1] + 1))
+            csc = self._fns[("csc", name)] = (order, rows[order].astype(np.int32), indptr.astype(np.int32), shape)
+        order, indices, indptr, shape = csc
+        return sps.csc_matrix((np.asarray(data).ravel()[order], indices, indptr), shape=shape)
+
+    def problem(self, p=None) -> "Problem":
+        return Problem(self, self.values if p is None else np.asarray(p, float))
+
+
+class Problem:
+    """The numeric right-hand side and Jacobian at one parameter vector."""
+
+    def __init__(self, ct: CompiledTime, p: np.ndarray):
+        import scipy.sparse as sps
+
+        self.ct = ct
+        self.p = p
+        self.n = len(ct.states)
+        self.nm = ct.n_mech
+        self.na = len(ct.algebraic)
+        self._b = ct._fn("td_b")
+        self._jac = ct._fn("td_jac")
+        if self.na:
+            self._g = ct._fn("td_g")
+        self._pl = [float(v) for v in p]
+        A = ct._sparse("A", ct._fn("td_A")(self._pl)[0])
+        nd = self.n - self.nm
+        if A.shape != (nd, nd):  # pragma: no cover - guarded at derivation
+            raise ModelError("internal: A has the wrong shape")
+        if ct.a_diagonal:
+            dg = A.diagonal()
+            if np.any(dg == 0):
+                raise ModelError("a zero mass, capacitance or inductance at these parameter values", file=ct.file)
+            self.Ainv = sps.diags(1.0 / dg).tocsc()
+            self._dinv = 1.0 / dg
+        else:
+            Ad = A.toarray()
+            if np.linalg.matrix_rank(Ad) < nd:
+                raise ModelError("the mass/capacitance matrix is singular at these parameter values", file=ct.file)
+            Ai = np.linalg.inv(Ad)
+            Ai[np.abs(Ai) < 1e-300] = 0.0
+            self.Ainv = sps.csc_matrix(Ai)
+            self._dinv = None
+        self.z = np.zeros(self.na)
+        self.nfev = 0
+        self.njev = 0
+        self.nnewton = 0
+        top = sps.hstack([sps.csc_matrix((self.nm, self.nm)), sps.identity(self.nm, format="csc"),
+                          sps.csc_matrix((self.nm, self.n - 2 * self.nm))]) if self.nm else None
+        self._top = top
+
+    # -- the algebraic part -------------------------------------------------------
+    def solve_z(self, t, y, z0=None):
+        if not self.na:
+            return self.z
+        z = (self.z if z0 is None else z0).copy()
+        args_head = self._pl + [float(t)] + y.tolist()
+        for it in range(50):
+            g, gz = self._g(args_head + z.tolist())
+            g = g[:, 0]
+            Gz = self.ct._sparse("g_z", gz).toarray()
+            self.nnewton += 1
+            try:
+                dz = np.linalg.solve(Gz, -g)
+            except np.linalg.LinAlgError:
+                raise _InnerFailure(t, "the algebraic equations are singular (index > 1) at this state") from None
+            lam = 1.0
+            g0 = np.linalg.norm(g)
+            while True:
+                zn = z + lam * dz
+                try:
+                    gn = self._g(args_head + zn.tolist())[0][:, 0]
+                except (ValueError, OverflowError, ZeroDivisionError):
+                    gn = np.full(self.na, np.nan)
+                if np.all(np.isfinite(gn)) and (np.linalg.norm(gn) <= (1 - 1e-4 * lam) * g0 or lam < 1e-3):
+                    break
+                lam *= 0.5
+                if lam < 1e-8:
+                    break
+            z = zn
+            if np.all(np.abs(lam * dz) <= 1e-12 * np.maximum(np.abs(z), 1.0) + 1e-300) or np.linalg.norm(gn) == 0:
+                self.z = z
+                return z
+        if np.all(np.isfinite(z)) and np.linalg.norm(gn) <= 1e-9 * max(1.0, g0):
+            self.z = z
+            return z
+        raise _InnerFailure(t, f"the algebraic equations did not converge (unknowns {', '.join(self.ct.algebraic)})")
+
+    # -- f and its Jacobian ---------------------------------------------------------
+    def rhs(self, t, y):
+        self.nfev += 1
+        try:
+            z = self.solve_z(t, y)
+            b = self._b(self._pl + [float(t)] + y.tolist() + z.tolist())[0][:, 0]
+        except (ValueError, OverflowError, ZeroDivisionError):
+            return np.full(self.n, np.nan)   # outside the domain of a function: the solver retries a smaller step
+        if self._dinv is not None:
+            fd = -self._dinv * b
+        else:
+            fd = -(self.Ainv @ b)
+        return np.concatenate([y[self.nm:2 * self.nm], fd])
+
+    def jac(self, t, y):
+        import scipy.sparse as sps
+
+        self.njev += 1
+        z = self.solve_z(t, y)
+        by, bz, gy, gz = self._jac(self._pl + [float(t)] + y.tolist() + z.tolist())
+        Jb = self.ct._sparse("b_y", by)
+        if self.na:
+            Bz = self.ct._sparse("b_z", bz)
+            Gy = self.ct._sparse("g_y", gy)
+            Gz = self.ct._sparse("g_z", gz).toarray()
+            dzdy = -np.linalg.solve(Gz, Gy.toarray())
+            Jb = Jb + sps.csc_matrix(Bz @ dzdy)
+        bottom = -(self.Ainv @ Jb)
+        if self._top is not None:
+            return sps.vstack([self._top, bottom]).tocsc()
+        return sps.csc_matrix(bottom)
+
+    def outputs(self, t, Y, Z=None):
+        """Columns at sample times ``t`` (1-D) for states ``Y`` (n_states, n_t)."""
+        t = np.atleast_1d(np.asarray(t, float))
+        nt = t.shape[0]
+        Z = np.zeros((self.na, nt)) if Z is None else Z
+        args = np.vstack([np.repeat(self.p[:, None], nt, axis=1), Y, Z]) if (len(self.p) + len(Y) + len(Z)) else np.zeros((0, nt))
+        out = self.ct._fn("td_out")(args, t)[0]
+        return out.reshape(nt, -1).T
+
+
+class _InnerFailure(Exception):
+    def __init__(self, t, msg):
+        super().__init__(msg)
+        self.t = t
+
+
+def compile_time(model, sc: Scenario, ts: TimeSymbolic | None = None) -> CompiledTime:
+    import sympy as sp
+
+    from .codegen import generate
+
+    ts = derive(model, sc) if ts is None else ts
+    head = list(ts.params) + [ts.t]
+    allv = head + list(ts.y) + list(ts.z)
+    nd = len(ts.b)
+    na = len(ts.g)
+    ny = len(ts.y)
+    patterns = {}
+
+    def col(entries):
+        return sp.Matrix([[e] for (_, _, e) in entries]) if entries else sp.zeros(0, 1)
+
+    def pat(name, entries, shape):
+        patterns[name] = (np.array([i for (i, _, _) in entries], dtype=np.int64), np.array([j for (_, j, _) in entries], dtype=np.int64), shape)
+
+    A_e = [(i, j, ts.A[i, j]) for i in range(ts.A.shape[0]) for j in range(ts.A.shape[1]) if ts.A[i, j] != 0]
+    pat("A", A_e, (nd, nd))
+    a_diag = all(i == j for (i, j, _) in A_e) and len(A_e) == nd
+    by = _sparse_entries(ts.b, ts.y)
+    bz = _sparse_entries(ts.b, ts.z)
+    gy = _sparse_entries(ts.g, ts.y)
+    gz = _sparse_entries(ts.g, ts.z)
+    pat("b_y", by, (nd, ny))
+    pat("b_z", bz, (nd, na))
+    pat("g_y", gy, (na, ny))
+    pat("g_z", gz, (na, na))
+    src = {
+        "td_A": generate("td_A", list(ts.params), [col(A_e)], scalar=True),
+        "td_b": generate("td_b", allv, [sp.Matrix([[e] for e in ts.b]) if ts.b else sp.zeros(0, 1)], scalar=True),
+        "td_jac": generate("td_jac", allv, [col(by), col(bz), col(gy), col(gz)], scalar=True),
+    }
+    if na:
+        src["td_g"] = generate("td_g", allv, [sp.Matrix([[e] for e in ts.g]), col(gz)], scalar=True)
+    names = sc.outputs if sc.outputs is not None else ts.columns
+    exprs = []
+    for nme in names:
+        if nme not in ts.namespace:
+            raise ModelError(f"unknown signal {nme!r}{_suggest(nme, ts.namespace)}; signals: {', '.join(ts.columns)}",
+                             file=model.file, where=f"[scenarios.{sc.name}] outputs")
+        exprs.append(ts.namespace[nme])
+    known = set(ts.params) | set(ts.y) | set(ts.z) | {ts.t}
+    for nme, e in zip(names, exprs):
+        extra = sp.sympify(e).free_symbols - known
+        if extra:
+            raise ModelError(f"signal {nme!r} depends on {', '.join(sorted(str(x) for x in extra))}, which is not a state "
+                             "(a time derivative or an eliminated quantity)", file=model.file, where=f"signal {nme!r}")
+    # vectorised over samples: every argument row is an array of samples; t the vectorised extra argument
+    src["td_out"] = _generate_outputs("td_out", list(ts.params) + list(ts.y) + list(ts.z), exprs, ts.t)
+    return CompiledTime(
+        file=model.file, model_name=model.name, scenario=sc, params=[p.name for p in ts.params],
+        values=np.array([model.symbols[p.name] for p in ts.params], float), states=[s.name for s in ts.y],
+        algebraic=[s.name for s in ts.z], n_mech=ts.n_mech, dofs=list(ts.dofs), state_kinds=list(ts.state_kinds),
+        columns=list(names), sources=src, patterns=patterns, a_diagonal=a_diag)
+
+
+def _generate_outputs(name, syms, exprs, t):
+    """Source of ``name(P, t)``: P (n_syms, n) sample rows, t (n,) -> (n, n_out) via codegen's vectorised mode."""
+    import sympy as sp
+
+    from .codegen import generate
+
+    out = sp.Matrix([[e] for e in exprs]) if exprs else sp.zeros(0, 1)
+    src = generate(name, syms, [out], extra_args=(t,), vectorised=t.name)
+    return src
+
+
+# =========================================================================== top level
+def _read(path) -> bytes:
+    try:
+        return Path(path).read_bytes()
+    except FileNotFoundError:
+        raise ModelError("no such model file", file=str(path)) from None
+    except OSError as exc:
+        raise ModelError(f"cannot read: {exc.strerror}", file=str(path)) from None
+
+
+def compiled(path, scenario: str | None, *, t_end: float | None = None, use_cache: bool = True) -> CompiledTime:
+    """The compiled time-domain system of ``path`` under ``scenario`` (cached)."""
+    import tomllib
+
+    text = _read(path)
+    try:
+        raw = tomllib.loads(text.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError):
+        raw = None
+    if raw is not None:
+        sc = read_scenario(raw, scenario, str(path), t_end=t_end)
+        k = cache.key(text)
+        cname = f"time-{sc.name}-{sc.structure_key()}"
+        if use_cache:
+            hit = cache.get(k, cname)
+            if hit is not None:
+                hit.file = str(path)
+                hit.scenario = sc
+                return hit
+    from .model import load
+
+    model = load(path, text=text.decode("utf-8", errors="replace"))
+    sc = read_scenario(model.raw, scenario, model.file, t_end=t_end)
+    m2 = apply_set(model, sc)
+    ct = compile_time(m2, sc)
+    if use_cache:
+        cache.put(cache.key(text), f"time-{sc.name}-{sc.structure_key()}", ct)
+    return ct
+
+
+@dataclass
+class Result:
+    """A simulation result: ``t`` (n,), ``columns`` names, ``data`` (n_columns, n)."""
+
+    t: np.ndarray
+    columns: list[str]
+    data: np.ndarray
+    complete: bool = True
+    stats: dict = field(default_factory=dict)
+    t_reached: float | None = None
+
+    def __getitem__(self, name):
+        try:
+            return self.data[self.columns.index(name)]
+        except ValueError:
+            raise KeyError(f"no signal {name!r}; signals: {', '.join(self.columns)}") from None
+
+    def csv_text(self) -> str:
+        import io
+
+        buf = io.StringIO()
+        buf.write(",".join(["t"] + self.columns) + "\n")
+        arr = np.vstack([self.t[None, :], self.data]).T
+        np.savetxt(buf, arr, fmt="%.9g", delimiter=",")
+        return buf.getvalue()
+
+    def write(self, path: str) -> None:
+        from .report import atomic_write
+
+        if str(path).endswith(".npz"):
+            import io
+
+            buf = io.BytesIO()
+            np.savez_compressed(buf, t=self.t, data=self.data, columns=np.array(self.columns), complete=self.complete)
+            atomic_write(path, buf.getvalue())
+        else:
+            atomic_write(path, self.csv_text())
+
+    def summary(self, signals: list[str] | None = None) -> dict:
+        out = {"final": {c: float(self.data[i, -1]) for i, c in enumerate(self.columns)} if self.t.size else {}}
+        ext = {}
+        for c in (signals or []):
+            if c in self.columns and self.t.size:
+                v = self[c]
+                ext[c] = {"min": float(np.min(v)), "max": float(np.max(v))}
+        out["extrema"] = ext
+        return out
+
+
+def partial_path(path: str) -> str:
+    base, ext = (path[:-4], path[-4:]) if path.endswith((".csv", ".npz")) else (path, ".csv")
+    return f"{base}.partial{ext}"
+
+
+def _scales(ct: CompiledTime, y0: np.ndarray) -> np.ndarray:
+    n = len(y0)
+    s = np.ones(n)
+    groups = {}
+    for i, k in enumerate(ct.state_kinds):
+        groups.setdefault(k, []).append(i)
+    for k, idx in groups.items():
+        mx = float(np.max(np.abs(y0[idx]))) if idx else 0.0
+        base = _KIND_SCALE.get(k)
+        if base is None:        # component variables: the group's own magnitude at the start
+            base = mx if mx > 0 else 1.0
+        if k == "hyd":
+            base = max(base, 0.1 * mx)
+        for i in idx:
+            s[i] = max(abs(y0[i]), base)
+    return s
+
+
+def initial_state(prob: Problem, sc: Scenario) -> np.ndarray:
+    ct = prob.ct
+    n = len(ct.states)
+    y0 = np.zeros(n)
+    ns = {nm: i for i, nm in enumerate(ct.states)}
+    for k, v in sc.initial.items():
+        if k not in ns:
+            raise ModelError(f"unknown state {k!r}{_suggest(k, ns)}; states: {', '.join(ct.states)}", file=ct.file,
+                             where=f"[scenarios.{sc.name}] initial")
+        y0[ns[k]] = v
+    hidx = np.arange(2 * ct.n_mech, n)
+    if sc.start == "steady" and hidx.size:
+        y0 = _steady_hydraulics(prob, y0, hidx)
+        for k, v in sc.initial.items():
+            y0[ns[k]] = v
+    return y0
+
+
+def _steady_hydraulics(prob: Problem, y0, hidx):
+    """Hydraulic/variable states at rest at t = 0 (mechanics held): b_h(y) = 0, g(y, z) = 0."""
+    nm = prob.nm
+    rows = np.arange(nm, len(prob.ct.states) - nm)   # rows of b that belong to the non-mechanical states
+    bidx = rows
+    na = prob.na
+
+    def F(x):
+        y = y0.copy()
+        y[hidx] = x[: hidx.size]
+        z = x[hidx.size:]
+        args = prob._pl + [0.0] + y.tolist() + z.tolist()
+        b = prob._b(args)[0][:, 0]
+        out = [b[bidx]]
+        if na:
+            out.append(prob._g(args)[0][:, 0])
+        return np.concatenate(out)
+
+    def J(x):
+        y = y0.copy()
+        y[hidx] = x[: hidx.size]
+        z = x[hidx.size:]
+        by, bz, gy, gz = prob._jac(prob._pl + [0.0] + y.tolist() + z.tolist())
+        Jby = prob.ct._sparse("b_y", by).toarray()[np.ix_(bidx, hidx)]
+        top = [Jby]
+        if na:
+            top.append(prob.ct._sparse("b_z", bz).toarray()[bidx])
+        rows_ = [np.hstack(top)]
+        if na:
+            rows_.append(np.hstack([prob.ct._sparse("g_y", gy).toarray()[:, hidx], prob.ct._sparse("g_z", gz).toarray()]))
+        return np.vstack(rows_)
+
+    x = np.concatenate([y0[hidx], prob.z])
+    Fx = F(x)
+    Jx = J(x)
+    rs = np.max(np.abs(Jx), axis=1)
+    rs[rs == 0] = 1.0
+    rs = 1.0 / rs
+    merit = np.linalg.norm(rs * Fx)
+    for _ in range(200):
+        try:
+            dx = np.linalg.solve(Jx, -Fx)
+        except np.linalg.LinAlgError:
+            dx = np.linalg.lstsq(Jx, -Fx, rcond=None)[0]
+        lam = 1.0
+        while lam > 1e-8:
+            xn = x + lam * dx
+            Fn = F(xn)
+            mn = np.linalg.norm(rs * Fn)
+            if np.all(np.isfinite(Fn)) and mn <= (1 - 1e-4 * lam) * merit:
+                break
+            lam /= 2
+        x, Fx, merit = xn, Fn, mn
+        if np.all(np.abs(lam * dx) <= 1e-12 * np.maximum(np.abs(x), 1e-300) + 1e-300) or merit == 0:
+            break
+        Jx = J(x)
+    else:
+        from scipy.optimize import root
+
+        sol = root(lambda xx: rs * F(xx), x, jac=lambda xx: rs[:, None] * J(xx), method="hybr")
+        if not sol.success:
+            raise ModelError("no steady hydraulic state at t = 0 to start from (use start = \"rest\")", file=prob.ct.file)
+        x = sol.x
+    y = y0.copy()
+    y[hidx] = x[: hidx.size]
+    prob.z = x[hidx.size:].copy()
+    return y
+
+
+def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: str | None = None, rk4_step: float | None = None) -> Result:
+    """Integrate ``prob`` over [0, sc.t_end]; raises :class:`IntegrationError` (with ``partial``) on failure."""
+    from scipy import integrate as si
+
+    ct = prob.ct
+    method = method or sc.method
+    y0 = initial_state(prob, sc) if y0 is None else np.asarray(y0, float)
+    n = len(y0)
+    t_end = sc.t_end
+    dt = 1.0 / sc.sample_rate
+    ngrid = int(math.floor(t_end / dt + 1e-9)) + 1
+    grid = np.arange(ngrid) * dt
+    if grid[-1] < t_end - 1e-12 * t_end:
+        grid = np.append(grid, t_end)
+    scale = _scales(ct, y0)
+    atol = (sc.atol if sc.atol is not None else None)
+    atol_v = np.full(n, atol) if atol is not None else sc.rtol * scale
+    Ys = np.empty((n, grid.size))
+    Zs = np.empty((prob.na, grid.size))
+    filled = 0
+    wall0 = _time.perf_counter()
+    steps = 0
+    next_report = 0.1
+    failure = None
+    t_last = 0.0
+
+    def fill_upto(tt, dense_fn):
+        nonlocal filled
+        j1 = int(np.searchsorted(grid, tt, side="right"))
+        if j1 > filled:
+            ts = grid[filled:j1]
+            Y = dense_fn(ts)
+            Ys[:, filled:j1] = Y.reshape(n, -1)
+            if prob.na:
+                for k, tk in enumerate(ts):
+                    Zs[:, filled + k] = prob.solve_z(tk, Ys[:, filled + k])
+            filled = j1
+
+    if rk4_step is not None:
+        # fixed-step classical RK4 (reference / benchmark)
+        h = rk4_step
+        y = y0.copy()
+        tt = 0.0
+        Ys[:, 0] = y
+        if prob.na:
+            Zs[:, 0] = prob.solve_z(0.0, y)
+        filled = 1
+        try:
+            while tt < t_end - 1e-15:
+                hh = min(h, t_end - tt)
+                k1 = prob.rhs(tt, y)
+                k2 = prob.rhs(tt + hh / 2, y + hh / 2 * k1)
+                k3 = prob.rhs(tt + hh / 2, y + hh / 2 * k2)
+                k4 = prob.rhs(tt + hh, y + hh * k3)
+                yn = y + hh / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+                t0, y0s = tt, y
+                tt, y = tt + hh, yn
+                steps += 1
+                if not np.all(np.isfinite(y)):
+                    failure = (tt, "a state became non-finite", y)
+                    break
+                fill_upto(tt, lambda ts, t0=t0, y0s=y0s, y1=y, hh=hh: y0s[:, None] + (y1 - y0s)[:, None] * ((ts - t0) / hh)[None, :])
+                t_last = tt
+        except _InnerFailure as exc:
+            failure = (exc.t, str(exc), y)
+    else:
+        cls = {"BDF": si.BDF, "Radau": si.Radau, "LSODA": si.LSODA}[method]
+        jac = prob.jac if method != "LSODA" else (lambda t, y: prob.jac(t, y).toarray())
+        kw = dict(rtol=sc.rtol, atol=atol_v, jac=jac)
+        if math.isfinite(sc.max_step):
+            kw["max_step"] = sc.max_step
+        if method == "LSODA":
+            kw.pop("jac")
+            kw["jac"] = jac
+        solver = None
+        try:
+            solver = cls(prob.rhs, 0.0, y0, t_end, **kw)
+            Ys[:, 0] = y0
+            if prob.na:
+                Zs[:, 0] = prob.solve_z(0.0, y0)
+            filled = 1
+            while solver.status == "running":
+                msg = solver.step()
+                if solver.status == "failed":
+                    failure = (solver.t, msg or "step failed", solver.y)
+                    break
+                steps += 1
+                if not np.all(np.isfinite(solver.y)):
+                    failure = (solver.t, "a state became non-finite", solver.y)
+                    break
+                fill_upto(solver.t, solver.dense_output())
+                t_last = solver.t
+                if progress is not None and solver.t >= next_report * t_end - 1e-15:
+                    while next_report * t_end <= solver.t + 1e-15 and next_report <= 1.0 + 1e-9:
+                        next_report += 0.1
+                    progress(f"t = {solver.t:.4g} s of {t_end:g} s ({100 * solver.t / t_end:.0f} %), {steps} steps, "
+                             f"{_time.perf_counter() - wall0:.1f} s")
+        except _InnerFailure as exc:
+            failure = (exc.t, str(exc), solver.y if solver is not None else y0)
+        except (ValueError, ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            failure = (t_last, f"{exc.__class__.__name__}: {exc}", solver.y if solver is not None else y0)
+    wall = _time.perf_counter() - wall0
+    stats = {"wall_s": wall, "steps": steps, "nfev": prob.nfev, "njev": prob.njev, "newton_iterations": prob.nnewton,
+             "method": "RK4" if rk4_step is not None else method, "rtol": sc.rtol, "n_states": n, "n_algebraic": prob.na}
+    Yk, Zk, tk = Ys[:, :filled], Zs[:, :filled], grid[:filled]
+    data = prob.outputs(tk, Yk, Zk) if filled else np.zeros((len(ct.columns), 0))
+    res = Result(tk, list(ct.columns), data, complete=failure is None, stats=stats, t_reached=t_last if failure else t_end)
+    if failure is not None:
+        tf, msg, yf = failure
+        culprit = _culprit(prob, tf, np.asarray(yf, float), scale)
+        raise IntegrationError(
+            f"integration failed at t = {tf:.6g} s of {t_end:g} s: {msg}; {culprit}",
+            file=ct.file, where=f"scenario {sc.name!r}", t_reached=float(tf), state=culprit, partial=res)
+    return res
+
+
+def _culprit(prob, t, y, scale) -> str:
+    names = prob.ct.states
+    bad = [names[i] for i in range(len(y)) if not np.isfinite(y[i])]
+    if bad:
+        return f"non-finite state(s): {', '.join(bad[:5])}"
+    try:
+        with np.errstate(all="ignore"):
+            f = prob.rhs(t, y)
+    except Exception:  # noqa: BLE001 - diagnostics only
+        f = None
+    if f is not None:
+        badf = [names[i] for i in range(len(f)) if not np.isfinite(f[i])]
+        if badf:
+            return f"non-finite derivative of: {', '.join(badf[:5])}"
+    i = int(np.argmax(np.abs(y) / scale))
+    msg = f"largest state relative to its scale: {names[i]} = {y[i]:.4g}"
+    if f is not None:
+        j = int(np.argmax(np.abs(f) / scale))
+        msg += f"; fastest-changing: {names[j]} (d/dt = {f[j]:.4g})"
+    return msg
+
+
+def simulate(path, scenario: str | None = None, *, t_end: float | None = None, values: dict | None = None,
+             use_cache: bool = True, progress=None, method: str | None = None, rk4_step: float | None = None) -> Result:
+    """Simulate a model file under a scenario.  ``values``: parameter overrides (by symbol name) on top of the file."""
+    ct = compiled(path, scenario, t_end=t_end, use_cache=use_cache)
+    prob = ct.problem(ct.param_vector(values))
+    return integrate(prob, ct.scenario, progress=progress, method=method, rk4_step=rk4_step)
