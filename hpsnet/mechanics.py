@@ -206,7 +206,9 @@ def assemble(model: Model) -> MechanicalSystem:
             raise model.error("nonlinear constraints are not supported in linear analysis")
         g0 = sp.Matrix([-e.xreplace({s: 0 for s in X}) for (_, e) in cons])
         aug = G[:, perm].row_join(g0)
-        R, piv = aug.rref(simplify=True)
+        # entries are parameter products (1, -N, -l): no simplification needed, and it is the slow part
+        R, piv = aug.rref(simplify=False, iszerofunc=lambda e: e == 0 if not e.is_number else bool(e.is_zero))
+        R = R.applyfunc(sp.cancel)
         if len(perm) in piv:
             raise model.error("the constraints (grounds, transformers, prescribed motions) contradict each other")
         pivots = [perm[p] for p in piv]

@@ -86,7 +86,10 @@ def test_dof_names_and_order_are_the_spec_contract(framework, compiled):
 
 
 def test_parameter_symbols_are_the_model_parameters(framework):
-    assert {p.name for p in framework.params} == set(PARAMS)
+    # the model also has hydraulic parameters; the mechanical matrices use exactly the thesis's
+    assert set(PARAMS) <= {p.name for p in framework.params}
+    used = set().union(*(A.free_symbols for A in (framework.M, framework.C, framework.K)))
+    assert {s.name for s in used} == set(PARAMS)
 
 
 def test_hand_matrices_are_symmetric():
@@ -124,7 +127,7 @@ def test_numeric_equality_random_parameters(compiled):
     syms = [P[n] for n in PARAMS]
     fM, fC, fK = (sp.lambdify(syms, A, "numpy") for A in (M, C, K))
     rng = np.random.default_rng(12345)
-    assert set(compiled.names) == set(PARAMS)
+    assert set(PARAMS) <= set(compiled.names)
     for _ in range(20):
         vals = {n: float(10 ** rng.uniform(-3, 4)) for n in PARAMS}
         args = [vals[n] for n in PARAMS]
