@@ -52,9 +52,7 @@ def cmd_simulate(args) -> int:
     if args.out:
         res.write(args.out)
     if args.plot:
-        from .plots_time import draw  # noqa: F401  (optional module, if present)
-    if args.plot:
-        pass
+        plot_result(res, sc, args.plot, title=f"{ct.model_name}: scenario {sc.name}")
     derived = list(sc.signals)
     if args.json:
         out = {"model": ct.model_name, "scenario": sc.name, "t_end": sc.t_end, "samples": int(res.t.size),
@@ -77,6 +75,48 @@ def cmd_simulate(args) -> int:
     if args.out:
         print(f"written {args.out} ({res.t.size} samples, {len(res.columns)} signals)")
     return 0
+
+
+def default_panels(res, sc) -> list[list[str]]:
+    """The scenario's ``plot`` panels, else one panel per derived signal (else the first DOFs)."""
+    if sc.plot:
+        return sc.plot
+    if sc.signals:
+        return [[s] for s in sc.signals if s in res.columns][:6]
+    return [[c] for c in res.columns[:4]]
+
+
+def plot_result(res, sc, path, title=""):
+    """Stacked time panels (thesis Figs 4.12-4.14 style), written atomically."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .report import atomic_write
+
+    panels = default_panels(res, sc)
+    for panel in panels:
+        for name in panel:
+            if name not in res.columns:
+                raise ModelError(f"unknown signal {name!r} in a plot panel; signals: {', '.join(res.columns)}",
+                                 where=f"[scenarios.{sc.name}] plot")
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.2 * len(panels) + 0.6), sharex=True, squeeze=False)
+    for ax, panel in zip(axes[:, 0], panels):
+        for k, name in enumerate(panel):
+            ax.plot(res.t, res[name], ("-" if k == 0 else "--"), lw=1.0, label=name)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+    axes[-1, 0].set_xlabel("t [s]")
+    if title:
+        axes[0, 0].set_title(title)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write(path, buf.getvalue())
 
 
 def register(add) -> None:

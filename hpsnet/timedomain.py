@@ -50,11 +50,13 @@ scenario).  The framework never names a component.
 Integration
 -----------
 ``scipy.integrate`` stiff solvers stepped one step at a time (so that progress
-is reported, partial results kept and blow-ups located); default ``BDF``
-with the analytic sparse Jacobian (measured fastest at equal accuracy on the
-hydraulic demo: see the module's ``METHODS`` note and the closing report);
-``Radau`` and ``LSODA`` (dense Jacobian) are selectable per scenario
-(``method``).  Output is sampled from the solver's dense output on a uniform
+is reported, partial results kept and blow-ups located).  Default ``Radau``
+(implicit Runge-Kutta, L-stable) with the analytic sparse Jacobian: the lumped
+lines have lightly damped kHz modes that BDF (orders 3-5 not A-stable) and
+LSODA must resolve, Radau damps them.  Measured on hps_hydraulic_demo, 0.2 s
+with ripple, rtol 1e-5: Radau 0.62 s (705 steps), LSODA 8.9 s, BDF 23.5 s, all
+within 2e-5 of the signal range of an rtol-1e-8 reference.  ``BDF`` and
+``LSODA`` (dense Jacobian) stay selectable (scenario ``method``, ``--method``).  Output is sampled from the solver's dense output on a uniform
 grid (``sample_rate``, default 20 kHz).
 
 Scenarios (model file)
@@ -67,7 +69,7 @@ Scenarios (model file)
                     "K_B" = "100 N*m/rad" }    # component.param or model parameter:
                                                # a quantity, a number (SI) or an expression of t
     outputs     = ["rack", "twist_angle"]      # columns of the result (default: all)
-    rtol = 1e-6 ; atol = 1e-9                  # atol: one number for every state (default: per-state scales)
+    rtol = 1e-5 ; atol = 1e-9                  # atol: one number for every state (default: rtol x per-state scales)
     sample_rate = 20000                        # Hz, output grid
     method      = "Radau"                      # Radau (default) | BDF | LSODA
     max_step    = 1e-3                         # s (default: none)
@@ -114,7 +116,7 @@ SCENARIO_KEYS = ("t_end", "description", "set", "outputs", "rtol", "atol", "samp
                  "start", "initial", "signals", "plot")
 METHODS = ("BDF", "Radau", "LSODA")
 DEFAULT_SAMPLE_RATE = 20000.0
-DEFAULT_RTOL = 1e-6
+DEFAULT_RTOL = 1e-5
 #: typical magnitudes per state kind, used for the default absolute tolerances (atol_i = rtol·scale_i)
 _KIND_SCALE = {"rot": 1e-2, "rot.v": 1e-1, "trans": 1e-4, "trans.v": 1e-3, "hyd": 1e5}
 
@@ -364,6 +366,10 @@ def parse_signal(text: str, namespace: dict, where: str):
         msg = exc.message
         for h, n in back.items():
             msg = msg.replace(h, n)
+        mo = re.search(r"unknown name\(s\) ([^;]+)", msg)
+        if mo:
+            first = mo.group(1).split(",")[0].strip()
+            msg = msg.replace(mo.group(0), mo.group(0) + _suggest(first, namespace), 1)
         msg = re.sub(r"; allowed: t and the model parameters", "; names: t, parameters, DOFs (and NAME.v), ports (component.port), "
                      "node ids, component variables, reactions, earlier signals", msg)
         raise ModelError(msg.replace(t2, text), where=where) from None
@@ -1224,7 +1230,7 @@ def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: st
                     break
                 fill_upto(solver.t, solver.dense_output())
                 t_last = solver.t
-                if progress is not None and solver.t >= next_report * t_end - 1e-15:
+                if progress is not None and solver.t >= next_report * t_end - 1e-15 and _time.perf_counter() - wall0 > 1.0:
                     while next_report * t_end <= solver.t + 1e-15 and next_report <= 1.0 + 1e-9:
                         next_report += 0.1
                     progress(f"t = {solver.t:.4g} s of {t_end:g} s ({100 * solver.t / t_end:.0f} %), {steps} steps, "
