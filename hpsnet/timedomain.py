@@ -112,7 +112,7 @@ import numpy as np
 from . import cache
 from .errors import ModelError
 
-SCENARIO_KEYS = ("t_end", "description", "set", "outputs", "rtol", "atol", "sample_rate", "method", "max_step",
+SCENARIO_KEYS = ("t_end", "description", "set", "replace", "outputs", "rtol", "atol", "sample_rate", "method", "max_step",
                  "start", "initial", "signals", "plot")
 METHODS = ("BDF", "Radau", "LSODA")
 DEFAULT_SAMPLE_RATE = 20000.0
@@ -153,10 +153,11 @@ class Scenario:
     initial: dict = field(default_factory=dict)
     signals: dict = field(default_factory=dict)     # merged: model-wide then scenario
     plot: list | None = None
+    replace: dict = field(default_factory=dict)     # component name -> replacement component table
 
     def structure_key(self) -> str:
         """What the derivation depends on (beyond the model text)."""
-        d = {"set": self.set, "signals": self.signals, "outputs": self.outputs}
+        d = {"set": self.set, "signals": self.signals, "outputs": self.outputs, "replace": self.replace}
         return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
@@ -217,6 +218,15 @@ def read_scenario(raw: dict, name: str | None, file: str | None = None, *, t_end
     if not isinstance(sset, dict):
         raise ModelError("set must be a table { \"component.param\" = value, ... }", file=file, where=f"{where} set")
     sc.set = dict(sset)
+    rep = tab.get("replace", {})
+    if not isinstance(rep, dict) or not all(isinstance(v, dict) and "type" in v for v in rep.values()):
+        raise ModelError("replace must be a table of component tables: [scenarios.NAME.replace.COMPONENT] type = ...",
+                         file=file, where=f"{where} replace")
+    for cname in rep:
+        if cname not in (raw.get("components") or {}):
+            raise ModelError(f"replace: no component {cname!r} in the model{_suggest(cname, list(raw.get('components') or {}))}",
+                             file=file, where=f"{where} replace")
+    sc.replace = {k: dict(v) for k, v in rep.items()}
     outs = tab.get("outputs")
     if outs is not None:
         if not isinstance(outs, list) or not all(isinstance(o, str) for o in outs):
@@ -972,11 +982,29 @@ def compiled(path, scenario: str | None, *, t_end: float | None = None, use_cach
 
     model = load(path, text=text.decode("utf-8", errors="replace"))
     sc = read_scenario(model.raw, scenario, model.file, t_end=t_end)
+    if sc.replace:
+        model = _with_replacements(model, sc, text)
     m2 = apply_set(model, sc)
     ct = compile_time(m2, sc)
     if use_cache:
         cache.put(cache.key(text), f"time-{sc.name}-{sc.structure_key()}", ct)
     return ct
+
+
+def _with_replacements(model, sc: Scenario, text: bytes):
+    """The model with components swapped as the scenario says (e.g. the driver's torque source
+    for a speed source); connections are kept, so the replacement must have the same ports."""
+    import copy
+
+    from .model import _build
+
+    raw = copy.deepcopy(model.raw)
+    for cname, table in sc.replace.items():
+        raw["components"][cname] = table
+    try:
+        return _build(raw, model.file, text.decode("utf-8", errors="replace"))
+    except ModelError as exc:
+        raise exc.located(file=model.file, where=f"[scenarios.{sc.name}.replace]")
 
 
 @dataclass
