@@ -76,7 +76,8 @@ def default_inputs(path) -> dict:
     return out
 
 
-def provider(path, *, form: str = "network", subsystem: str = "coupled", twist=None, thesis_opts=None, use_cache=True):
+def provider(path, *, form: str = "network", subsystem: str = "coupled", twist=None, thesis_opts=None, use_cache=True,
+             reduction=None):
     """The provider for a model file (operating inputs from the file unless given)."""
     if twist is None:
         twist = default_inputs(path).get("twist")
@@ -92,4 +93,4 @@ def provider(path, *, form: str = "network", subsystem: str = "coupled", twist=N
         return thesis_form(path, thesis_opts, twist=twist, use_cache=use_cache)
     from .frequency import network
 
-    return NetworkProvider(network(path, subsystem, twist=twist, use_cache=use_cache))
+    return NetworkProvider(network(path, subsystem, twist=twist, use_cache=use_cache, reduction=reduction))

@@ -26,8 +26,10 @@ def _opts(args):
 def _provider(args):
     from .characteristic import provider
 
+    if args.form == "thesis" and args.reduce:
+        raise ModelError("the thesis form applies the reduction named in [analysis.thesis_form]; --reduce is for the network form")
     return provider(args.file, form=args.form, subsystem=getattr(args, "subsystem", "coupled"), twist=args.twist,
-                    thesis_opts=_opts(args), use_cache=not args.no_cache)
+                    thesis_opts=_opts(args), use_cache=not args.no_cache, reduction=args.reduce)
 
 
 def _rect(args):
@@ -237,7 +239,8 @@ def cmd_coupling(args) -> int:
 
 def register(add) -> None:
     def common(p, form=True):
-        p.add_argument("--twist", type=float, default=None, help="valve twist at the operating point [rad] (default 0)")
+        p.add_argument("--twist", type=float, default=None, help="valve twist at the operating point [rad] (default: the file's, else 0)")
+        p.add_argument("--reduce", metavar="NAME", default=None, help="analyse the model as reduced by [analysis.reductions.NAME]")
         if form:
             p.add_argument("--form", choices=("network", "thesis"), default="network", help="network (default, physically consistent) or thesis (eq 5.32)")
         p.add_argument("--s1", choices=("mass", "literal"), default="mass", help="thesis form: M^-1 on S1 (units) or as printed")

@@ -483,14 +483,17 @@ def compile_network(model, subsystem="coupled", steady=None, exclude=(), elimina
     )
 
 
-def network(path, subsystem: str = "coupled", twist: float | None = None, *, use_cache: bool = True, **inputs) -> CompiledNetwork:
+def network(path, subsystem: str = "coupled", twist: float | None = None, *, use_cache: bool = True,
+            reduction: str | None = None, **inputs) -> CompiledNetwork:
     """The compiled small-signal network matrix of a model file (cached), at an operating point.
 
     ``subsystem``: ``"coupled"`` (mechanical DOFs + hydraulics) or ``"hydraulic"``
     (mechanical DOFs held fixed; the thesis's G(s)).  ``twist`` (and other
     operating inputs declared by components) fixes the operating point.
+    ``reduction``: analyse the model as reduced by ``[analysis.reductions.NAME]``
+    (:func:`hpsnet.model.reduced`), operating point included.
     """
-    from .model import load
+    from .model import load, reduced
 
     if subsystem not in ("coupled", "hydraulic"):
         raise ModelError(f"unknown subsystem {subsystem!r}; use 'coupled' or 'hydraulic'", file=str(path))
@@ -499,13 +502,16 @@ def network(path, subsystem: str = "coupled", twist: float | None = None, *, use
     except FileNotFoundError:
         raise ModelError("no such model file", file=str(path)) from None
     k = cache.key(text)
-    cn = cache.get(k, f"network-{subsystem}") if use_cache else None
+    tag = f"-{reduction}" if reduction else ""
+    cn = cache.get(k, f"network-{subsystem}{tag}") if use_cache else None
     if cn is None:
         model = load(path, text=text.decode("utf-8", errors="replace"))
-        other = cache.get(k, f"network-{'hydraulic' if subsystem == 'coupled' else 'coupled'}") if use_cache else None
+        if reduction:
+            model = reduced(model, reduction)
+        other = cache.get(k, f"network-{'hydraulic' if subsystem == 'coupled' else 'coupled'}{tag}") if use_cache else None
         cn = compile_network(model, subsystem, steady=other.steady if other is not None else None)
         if use_cache:
-            cache.put(k, f"network-{subsystem}", cn)
+            cache.put(k, f"network-{subsystem}{tag}", cn)
     cn.file = str(path)
     if twist is not None:
         inputs["twist"] = twist

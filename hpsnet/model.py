@@ -365,6 +365,47 @@ def _build(raw: dict, fname: str, text: str) -> Model:
     )
 
 
+def reduced(model: Model, name: str) -> Model:
+    """The model as reduced by ``[analysis.reductions.NAME]``: ``remove`` = components taken out
+    (their ports drop out of the connections), ``connect`` = extra connections (lists of ports).
+
+    This is how a layout states a simplification an analysis needs -- e.g. the thesis's
+    chapter-5 circuit, which keeps only the high-pressure line (the low-pressure side at tank
+    pressure) -- without a second model file.
+    """
+    import copy
+
+    table = ((model.raw.get("analysis") or {}).get("reductions") or {})
+    if name not in table:
+        raise model.error(f"unknown reduction {name!r}{_suggest(name, table)}; the model defines: {', '.join(table) or 'none'} "
+                          "([analysis.reductions.NAME] remove = [...], connect = [[...], ...])")
+    spec = table[name]
+    where = f"[analysis.reductions.{name}]"
+    if not isinstance(spec, dict) or set(spec) - {"remove", "connect", "description"}:
+        raise model.error("keys: remove = [components], connect = [[ports], ...], description", where=where)
+    remove = spec.get("remove", [])
+    for c in remove:
+        if c not in model.components:
+            raise model.error(f"remove: no component {c!r}{_suggest(c, model.components)}", where=where)
+    raw = copy.deepcopy(model.raw)
+    for c in remove:
+        raw["components"].pop(c)
+    conns = []
+    for conn in raw.get("connections", []):
+        ports = [p for p in conn.get("ports", []) if p.split(".")[0] not in remove]
+        if len(ports) >= 2:
+            conns.append({"ports": ports})
+    for extra in spec.get("connect", []):
+        if not isinstance(extra, list) or len(extra) < 2:
+            raise model.error("connect entries are lists of at least two ports", where=where)
+        conns.append({"ports": list(extra)})
+    raw["connections"] = conns
+    try:
+        return _build(raw, model.file, "")
+    except ModelError as exc:
+        raise exc.located(file=model.file, where=where)
+
+
 def _looks_like_unit(s: str) -> bool:
     """True when a bare identifier is a unit name pint knows (e.g. 'kg')."""
     from .units import registry

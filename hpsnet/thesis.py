@@ -27,6 +27,7 @@ forces projected on the DOFs.  The layout file names the terminals::
     rod = "cylinder.rod"           # the port whose DOF velocity drives S2 (the rack)
     housing = "cylinder.housing"
     volume = "V_cyl"               # parameter: the thesis's V (2β/V is the chamber's stiffness)
+    reduction = "high_pressure"    # optional: analyse the circuit as [analysis.reductions.NAME] reduces it
     piston_area = "A_p"            # parameter
     bulk_modulus = "fluid.bulk_modulus"
 
@@ -96,6 +97,7 @@ class ThesisForm:
     jV: int
     jA: int
     jB: int
+    chain_idx: np.ndarray         # positions of the chain's parameters in the full parameter vector
     opts: ThesisOptions = field(default_factory=ThesisOptions)
 
     # -- names -----------------------------------------------------------------------
@@ -111,8 +113,9 @@ class ThesisForm:
     # -- the chain ---------------------------------------------------------------------
     def _at(self, p):
         p = self.values if p is None else np.asarray(p, float)
-        if not np.array_equal(p, self.chain.values):
-            self.chain.set_operating_point(values=p)
+        pc = p[self.chain_idx]
+        if not np.array_equal(pc, self.chain.values):
+            self.chain.set_operating_point(values=pc)
         return p
 
     def chain_T(self, s, p=None, *, derivative=False):
@@ -285,6 +288,12 @@ def thesis_form(path, opts: ThesisOptions | None = None, *, twist=None, use_cach
             raise model.error(f"[analysis.thesis_form] {key} = {cfg.get(key)!r} is not a parameter of the model; "
                               f"parameters: {', '.join(model.symbols)}")
     mech = mechanical(path, use_cache=use_cache)
+    full = model
+    red = cfg.get("reduction")
+    if red:
+        from .model import reduced
+
+        model = reduced(model, red)
     k = cache.key(text)
     chain = cache.get(k, "thesis-chain") if use_cache else None
     if chain is None:
@@ -294,6 +303,7 @@ def thesis_form(path, opts: ThesisOptions | None = None, *, twist=None, use_cach
     chain.file = str(path)
     chain.inputs = {"twist": twist} if twist is not None else {}
     chain.set_operating_point()
+    del full
     nU, nD = model.port_node[(cU, pU)], model.port_node[(cD, pD)]
     try:
         iU, iD = chain.unknowns.index(nU), chain.unknowns.index(nD)
@@ -317,10 +327,13 @@ def thesis_form(path, opts: ThesisOptions | None = None, *, twist=None, use_cach
         s2[dhou] -= Ap
     p = mech.param_vector()
     names = list(mech.names)
-    if names != list(chain.names):
-        raise model.error("internal: mechanical and hydraulic parameter lists differ")
+    missing = [n for n in chain.names if n not in names]
+    if missing:
+        raise model.error(f"internal: chain parameters {missing} are not model parameters")
+    chain_idx = np.array([names.index(n) for n in chain.names], dtype=int)
     return ThesisForm(str(path), list(mech.dofs), names, p.copy(), mech, chain, iU, iD, rowU, rowD, s1, s2, drod,
-                      names.index(cfg["volume"]), names.index(cfg["piston_area"]), names.index(cfg["bulk_modulus"]), opts)
+                      names.index(cfg["volume"]), names.index(cfg["piston_area"]), names.index(cfg["bulk_modulus"]),
+                      chain_idx, opts)
 
 
 def _dof_map(model, mech) -> dict:
