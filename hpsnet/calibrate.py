@@ -233,10 +233,17 @@ def write_model(src: str, dst: str, values: dict[str, float], units: dict[str, s
     for name, value in values.items():
         unit = units.get(name, "")
         text = f"{value:.6g} {unit}".strip() if unit else float(f"{value:.6g}")
+        # a variant file ([model] extends) may not have the table yet: create it
         if "." in name:
             comp, par = name.split(".", 1)
+            if "components" not in doc:
+                doc["components"] = tomlkit.table(is_super_table=True)
+            if comp not in doc["components"]:
+                doc["components"][comp] = tomlkit.table()
             tbl = doc["components"][comp]
         else:
+            if "parameters" not in doc:
+                doc["parameters"] = tomlkit.table()
             tbl = doc["parameters"]
             par = name
         old = tbl.get(par)

@@ -497,15 +497,13 @@ def network(path, subsystem: str = "coupled", twist: float | None = None, *, use
 
     if subsystem not in ("coupled", "hydraulic"):
         raise ModelError(f"unknown subsystem {subsystem!r}; use 'coupled' or 'hydraulic'", file=str(path))
-    try:
-        text = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise ModelError("no such model file", file=str(path)) from None
-    k = cache.key(text)
+    from .model import source_bytes
+
+    k = cache.key(source_bytes(path))
     tag = f"-{reduction}" if reduction else ""
     cn = cache.get(k, f"network-{subsystem}{tag}") if use_cache else None
     if cn is None:
-        model = load(path, text=text.decode("utf-8", errors="replace"))
+        model = load(path)
         if reduction:
             model = reduced(model, reduction)
         other = cache.get(k, f"network-{'hydraulic' if subsystem == 'coupled' else 'coupled'}{tag}") if use_cache else None

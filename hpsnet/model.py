@@ -94,27 +94,76 @@ class Model:
         return m
 
 
+def _read_text(path: Path) -> str:
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise ModelError("no such model file", file=str(path)) from None
+    except OSError as exc:
+        raise ModelError(f"cannot read: {exc.strerror}", file=str(path)) from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ModelError("not a UTF-8 text file", file=str(path)) from None
+
+
+def _parse(text: str, fname: str) -> dict:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelError(f"malformed TOML: {exc}", file=fname) from None
+
+
+def _merge(base: dict, child: dict) -> dict:
+    """Child tables override the base key by key (recursively); arrays and values replace."""
+    out = dict(base)
+    for k, v in child.items():
+        out[k] = _merge(base[k], v) if isinstance(v, dict) and isinstance(base.get(k), dict) else v
+    return out
+
+
+def _resolve(path: Path, text: str, seen=()) -> tuple[dict, list[str]]:
+    """(raw table with ``[model] extends`` resolved, texts of the file and its ancestors)."""
+    raw = _parse(text, str(path))
+    ext = (raw.get("model") or {}).get("extends") if isinstance(raw.get("model"), dict) else None
+    if ext is None:
+        return raw, [text]
+    if not isinstance(ext, str):
+        raise ModelError("[model] extends must be the path of the base model file", file=str(path))
+    base_path = (path.parent / ext).resolve()
+    if base_path in seen:
+        raise ModelError(f"[model] extends {ext!r} makes a cycle", file=str(path))
+    try:
+        base_raw, texts = _resolve(base_path, _read_text(base_path), seen + (path.resolve(),))
+    except ModelError as exc:
+        raise exc.located(file=str(path), where=f"[model] extends = {ext!r}")
+    merged = _merge(base_raw, raw)
+    merged["model"] = dict(merged.get("model", {}))
+    merged["model"].pop("extends", None)
+    return merged, texts + [text]
+
+
+def source_bytes(path) -> bytes:
+    """The bytes a derivation of ``path`` depends on: the file and every file it extends (cache key)."""
+    path = Path(path)
+    _, texts = _resolve(path, _read_text(path))
+    return "\n\0\n".join(texts).encode("utf-8")
+
+
 def load(path: str | Path, *, text: str | None = None) -> Model:
-    """Load and validate a model file."""
+    """Load and validate a model file.
+
+    ``[model] extends = "base.toml"`` (relative to the file) makes the file a variant of
+    another: its tables override the base's key by key -- e.g. a file that only changes
+    some ``[parameters]`` and keeps the base's components and connections.
+    """
     path = Path(path)
     fname = str(path)
     if text is None:
-        try:
-            data_bytes = path.read_bytes()
-        except FileNotFoundError:
-            raise ModelError("no such model file", file=fname) from None
-        except OSError as exc:
-            raise ModelError(f"cannot read: {exc.strerror}", file=fname) from None
-        try:
-            text = data_bytes.decode("utf-8")
-        except UnicodeDecodeError:
-            raise ModelError("not a UTF-8 text file", file=fname) from None
+        text = _read_text(path)
+    raw, texts = _resolve(path, text)
     try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelError(f"malformed TOML: {exc}", file=fname) from None
-    try:
-        return _build(raw, fname, text)
+        return _build(raw, fname, "\n\0\n".join(texts))
     except ModelError as exc:
         raise exc.located(file=fname)
 

@@ -71,12 +71,10 @@ class CompiledMechanical:
 
 
 def _read(path) -> bytes:
-    try:
-        return Path(path).read_bytes()
-    except FileNotFoundError:
-        raise ModelError("no such model file", file=str(path)) from None
-    except OSError as exc:
-        raise ModelError(f"cannot read: {exc.strerror}", file=str(path)) from None
+    """The bytes the derivation depends on (the file and the files it extends): the cache key."""
+    from .model import source_bytes
+
+    return source_bytes(path)
 
 
 def symbolic(path):
@@ -86,7 +84,7 @@ def symbolic(path):
 
     text = _read(path)
     k = cache.key(text)
-    model = load(path, text=text.decode("utf-8", errors="replace"))
+    model = load(path)
     hit = cache.get(k, "mechanical-symbolic")
     if hit is not None:
         return model, hit
@@ -107,7 +105,7 @@ def mechanical(path, *, use_cache: bool = True) -> CompiledMechanical:
     from .mechanics import assemble
     from .model import load
 
-    model = load(path, text=text.decode("utf-8", errors="replace"))
+    model = load(path)
     sysm = assemble(model)
     cm = compile_mechanical(sysm, str(path), model.symbol_units)
     if use_cache:

@@ -274,7 +274,7 @@ def thesis_form(path, opts: ThesisOptions | None = None, *, twist=None, use_cach
     opts = opts or ThesisOptions()
     opts.check()
     text = _read(path)
-    model = load(path, text=text.decode("utf-8", errors="replace"))
+    model = load(path)
     cfg = (model.raw.get("analysis") or {}).get("thesis_form")
     if not isinstance(cfg, dict):
         raise model.error("the thesis form needs an [analysis.thesis_form] table naming upstream, downstream, rod, housing, "

@@ -951,23 +951,21 @@ def _generate_outputs(name, syms, exprs, t):
 
 # =========================================================================== top level
 def _read(path) -> bytes:
-    try:
-        return Path(path).read_bytes()
-    except FileNotFoundError:
-        raise ModelError("no such model file", file=str(path)) from None
-    except OSError as exc:
-        raise ModelError(f"cannot read: {exc.strerror}", file=str(path)) from None
+    from .model import source_bytes
+
+    return source_bytes(path)
 
 
 def compiled(path, scenario: str | None, *, t_end: float | None = None, use_cache: bool = True) -> CompiledTime:
     """The compiled time-domain system of ``path`` under ``scenario`` (cached)."""
-    import tomllib
+
+    from .model import _read_text, _resolve
 
     text = _read(path)
     try:
-        raw = tomllib.loads(text.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError):
-        raw = None
+        raw, _ = _resolve(Path(path), _read_text(Path(path)))
+    except ModelError:
+        raw = None        # the loader below reports it properly
     if raw is not None:
         sc = read_scenario(raw, scenario, str(path), t_end=t_end)
         k = cache.key(text)
@@ -980,7 +978,7 @@ def compiled(path, scenario: str | None, *, t_end: float | None = None, use_cach
                 return hit
     from .model import load
 
-    model = load(path, text=text.decode("utf-8", errors="replace"))
+    model = load(path)
     sc = read_scenario(model.raw, scenario, model.file, t_end=t_end)
     if sc.replace:
         model = _with_replacements(model, sc, text)
