@@ -36,6 +36,10 @@ class NetworkProvider:
             self.cn.set_operating_point(values=p)
         return p
 
+    def unscale(self, v):
+        """A null vector of the equilibrated T in physical units (undo the column scaling)."""
+        return v if self.cn.col_scale is None else v * self.cn.col_scale
+
     def T(self, s, p=None):
         self._at(p)
         return self.cn.T(s)

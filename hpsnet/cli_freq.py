@@ -187,6 +187,9 @@ def cmd_sweep(args) -> int:
         import difflib
 
         close = difflib.get_close_matches(args.param, prov.names, n=1)
+        lower = {n.lower(): n for n in prov.names}
+        if args.param.lower() in lower:           # a case-only typo
+            close = [lower[args.param.lower()]]
         raise ModelError(f"unknown parameter {args.param!r}" + (f"; did you mean {close[0]!r}?" if close else f"; parameters: {', '.join(prov.names)}"), file=args.file)
     factors = _factors(args.factors)
     if 1.0 not in factors:
@@ -218,7 +221,7 @@ def cmd_coupling(args) -> int:
 
     tf = thesis_form(args.file, _opts(args), use_cache=not args.no_cache)
     blocks, defs, zdefs = tf.symbolic_blocks()
-    pr = sp.latex if args.latex else (lambda e: sp.pretty(e, use_unicode=True, wrap_line=False))
+    pr = sp.latex if args.latex else sp.sstr      # one line per definition (pretty-printing misaligns multi-line ones)
     if args.json:
         dump_json({k: [[str(e) for e in row] for row in v.tolist()] for k, v in blocks.items()} | {"definitions": {str(k): str(v) for k, v in defs.items()}})
         return 0
@@ -226,7 +229,7 @@ def cmd_coupling(args) -> int:
     print(f"# options: s1={tf.opts.s1}, s2={tf.opts.s2}, c1={tf.opts.c1}, P_U row {'kept' if tf.opts.pu_row else 'dropped'}")
     for k, v in blocks.items():
         print(f"\n{k} =")
-        print(pr(v))
+        print(sp.latex(v) if args.latex else sp.pretty(v, use_unicode=True, wrap_line=False))
     print("\nwhere")
     for k, v in defs.items():
         print(f"  {pr(k)} = {pr(v)}" if not args.latex else f"  {sp.latex(k)} = {sp.latex(v)}")

@@ -27,11 +27,24 @@ def _one(f, s, p):
 
 
 def null_vectors(prov, lam: complex, p=None):
-    """(v, w, sigma_ratio): right and left null vectors of T(λ) and σ_min/σ_max."""
+    """(v, w, sigma_ratio): right and left null vectors of T(λ) and σ_min/σ_max.
+
+    The SVD's singular vectors are refined by two steps of inverse iteration: their small
+    components (mechanical DOFs next to pressures) are otherwise accurate only to ~1e-5.
+    """
     T = _one(prov.T, lam, p)
     U, S, Vh = np.linalg.svd(T)
     v = Vh[-1].conj()
     w = U[:, -1]
+    Tn = T + (S[0] * 1e-15) * np.eye(T.shape[0])     # keep the solves finite at an exact root
+    for _ in range(2):
+        try:
+            v = np.linalg.solve(Tn, v)
+            w = np.linalg.solve(Tn.conj().T, w)
+        except np.linalg.LinAlgError:
+            break
+        v /= np.linalg.norm(v)
+        w /= np.linalg.norm(w)
     return v, w, float(S[-1] / S[0]) if S[0] > 0 else 0.0
 
 
@@ -45,7 +58,10 @@ def log_derivative(prov, s, p=None):
 def newton(prov, s0: complex, p=None, *, tol: float = 1e-12, maxit: int = 40) -> tuple[complex, bool]:
     s = complex(s0)
     for _ in range(maxit):
-        g = complex(log_derivative(prov, s, p)[0])
+        try:
+            g = complex(log_derivative(prov, s, p)[0])
+        except np.linalg.LinAlgError:       # T(s) exactly singular: s is a root
+            return s, True
         if not np.isfinite(g) or g == 0:
             return s, False
         step = 1.0 / g
@@ -133,6 +149,8 @@ def continuation(prov, roots: np.ndarray, param_index: int, factors, p0=None, *,
 def shape(prov, lam: complex, unknowns: list[str], mechanical: list[str], p=None) -> dict:
     """Mode shape at a root: the null vector split into mechanical DOFs and the rest (pressures...)."""
     v, w, ratio = null_vectors(prov, lam, p)
+    if hasattr(prov, "unscale"):       # equilibrated matrices: back to physical units
+        v = prov.unscale(v)
     idx = {u: i for i, u in enumerate(unknowns)}
     mech = np.array([v[idx[d]] for d in mechanical]) if mechanical else np.zeros(0)
     out = {"root": [float(lam.real), float(lam.imag)], "frequency_hz": float(abs(lam.imag) / (2 * np.pi)), "sigma_ratio": ratio}

@@ -456,9 +456,11 @@ def compile_network(model, subsystem="coupled", steady=None, exclude=(), elimina
     col = collect(model)
     prob = steady_problem(model, col, check=False)
     ns = assemble_network(model, col, prob, subsystem, exclude=exclude, eliminate=eliminate)
-    if ns.op_syms:
-        # the small-signal model needs an operating point: the network must have one
+    if not exclude:
+        # a hydraulic node without a path to a pressure reference is an error whether or not the
+        # small-signal model needs an operating point (a cut chain is driven at its terminals)
         prob.check_structure(model, col)
+    if ns.op_syms:
         cs = steady if steady is not None else compile_steady(model, col, prob)
     else:
         cs = None          # every component is linear in its small-signal form: no operating point needed

@@ -281,6 +281,13 @@ class CompiledSteady:
                 dz = np.linalg.lstsq(J, -F, rcond=None)[0]
             if not np.all(np.isfinite(dz)):
                 break
+            # converged when the full Newton step is negligible (at the rounding floor the line
+            # search below cannot improve the merit any more, so test the step first)
+            scale = np.zeros(n)
+            scale[: self.n_hyd] = np.max(np.abs(z[: self.n_hyd])) if self.n_hyd else 0.0
+            scale[self.n_hyd:] = np.max(np.abs(z[self.n_hyd:])) if n > self.n_hyd else 0.0
+            if it > 0 and np.all(np.abs(dz) <= tol * np.maximum(scale, 1e-300) + 1e-300):
+                return z + dz
             lam = 1.0
             while lam > 1e-6:
                 zn = z + lam * dz
@@ -290,13 +297,6 @@ class CompiledSteady:
                     break
                 lam /= 2
             z, F, merit = zn, Fn, mn
-            scale = np.zeros(n)
-            hmax = np.max(np.abs(z[: self.n_hyd])) if self.n_hyd else 0.0
-            vmax = np.max(np.abs(z[self.n_hyd:])) if n > self.n_hyd else 0.0
-            scale[: self.n_hyd] = hmax
-            scale[self.n_hyd:] = vmax
-            if lam == 1.0 and np.all(np.abs(dz) <= tol * np.maximum(scale, 1e-300) + 1e-300):
-                return z
             J = self.jacobian(p, u, z)
         # fall back on scipy's hybrid method before giving up
         from scipy.optimize import root
