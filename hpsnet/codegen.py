@@ -89,3 +89,98 @@ def compile_source(source: str, name: str):
     code = compile(source, f"<hpsnet-generated {name}>", "exec")
     exec(code, namespace)
     return namespace[name]
+
+
+# =========================================================================== kernels
+def _hoist_constants(e, pset, table, sp):
+    """``e`` with its maximal parameter-only sub-expressions replaced by symbols from ``table``.
+
+    An ``Add``/``Mul`` with some parameter-only terms/factors has them grouped into one
+    constant (``k·x`` instead of ``p1·p2·x``), so the per-call work is only what depends on
+    the variables.
+    """
+    if not e.args:
+        return e
+    if not isinstance(e, sp.Expr):           # relations, Piecewise conditions: recurse only
+        return e.func(*[_hoist_constants(a, pset, table, sp) for a in e.args])
+    fs = e.free_symbols
+    if fs <= pset:
+        return table(e)
+    if e.is_Add or e.is_Mul:
+        const = [a for a in e.args if a.free_symbols <= pset]
+        var = [_hoist_constants(a, pset, table, sp) for a in e.args if not a.free_symbols <= pset]
+        if const:
+            c = e.func(*const)
+            if c.args:
+                c = table(c)
+            return e.func(c, *var)
+        return e.func(*var)
+    return e.func(*[_hoist_constants(a, pset, table, sp) for a in e.args])
+
+
+def generate_kernel(name: str, const_syms: list, var_syms: list, outputs: list) -> str:
+    """Source of a *factory* ``def name(p)`` returning a fast scalar kernel ``f(v)``.
+
+    For many evaluations at fixed parameters (a time integration).  ``const_syms``
+    are bound, in order, to ``p`` once: every parameter-only sub-expression
+    (maximal sub-trees, and the parameter-only factors/terms of a product/sum) is
+    evaluated in the factory and reaches the kernel as a closure constant.
+    ``var_syms`` are bound, in order, to the kernel's sequence argument ``v``
+    (a list of Python floats: plain-float arithmetic with :mod:`math`, no numpy
+    scalar overhead).  ``outputs``: a list of flat lists of expressions; the
+    kernel returns a tuple with one 1-D float64 numpy array per output.  One
+    common-subexpression-eliminated body serves all outputs (plain CSE, as in
+    :func:`generate`).
+    """
+    import sympy as sp
+    from sympy.printing.pycode import PythonCodePrinter
+
+    printer = PythonCodePrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
+    pnames = {s: sp.Symbol(f"_p{i}") for i, s in enumerate(const_syms)}
+    vnames = {s: sp.Symbol(f"_v{j}") for j, s in enumerate(var_syms)}
+    pset = set(pnames.values())
+    consts: dict = {}
+    cexprs: list = []
+
+    def table(e):
+        k = consts.get(e)
+        if k is None:
+            k = consts[e] = sp.Symbol(f"_k{len(cexprs)}")
+            cexprs.append(e)
+        return k
+
+    flat, sizes = [], []
+    for out in outputs:
+        sizes.append(len(out))
+        for e in out:
+            e = sp.sympify(e).xreplace(pnames).xreplace(vnames)
+            flat.append(_hoist_constants(e, pset, table, sp) if e.free_symbols else e)
+    repl, reduced = sp.cse(flat, symbols=sp.numbered_symbols("_x")) if flat else ([], [])
+    # constants: their own CSE (they run once)
+    crepl, creduced = sp.cse(cexprs, symbols=sp.numbered_symbols("_c")) if cexprs else ([], [])
+    used = set()
+    for _, e in repl:
+        used |= e.free_symbols
+    for e in reduced:
+        used |= e.free_symbols
+    lines = [f"def {name}(p):"]
+    if const_syms:
+        lines.append("    " + ", ".join(f"_p{i}" for i in range(len(const_syms))) + ", = p")
+    for sym, e in crepl:
+        lines.append(f"    {sym} = {printer.doprint(e)}")
+    for i, e in enumerate(creduced):
+        lines.append(f"    _k{i} = float({printer.doprint(e)})")
+    lines.append("    _array = numpy.array")
+    lines.append("    def kernel(v):")
+    if var_syms:
+        lines.append("        " + ", ".join(f"_v{j}" for j in range(len(var_syms))) + ", = v")
+    for sym, e in repl:
+        lines.append(f"        {sym} = {printer.doprint(e)}")
+    outs, pos = [], 0
+    for n in sizes:
+        items = ", ".join(printer.doprint(e) if not e.is_Number else repr(float(e)) for e in reduced[pos:pos + n])
+        outs.append(f"_array([{items}], dtype=float)" if n else "numpy.zeros(0)")
+        pos += n
+    lines.append("        return (" + ", ".join(outs) + ",)")
+    lines.append("    return kernel")
+    return "\n".join(lines) + "\n"

@@ -49,15 +49,26 @@ scenario).  The framework never names a component.
 
 Integration
 -----------
-``scipy.integrate`` stiff solvers stepped one step at a time (so that progress
-is reported, partial results kept and blow-ups located).  Default ``Radau``
-(implicit Runge-Kutta, L-stable) with the analytic sparse Jacobian: the lumped
-lines have lightly damped kHz modes that BDF (orders 3-5 not A-stable) and
-LSODA must resolve, Radau damps them.  Measured on hps_hydraulic_demo, 0.2 s
-with ripple, rtol 1e-5: Radau 0.62 s (705 steps), LSODA 8.9 s, BDF 23.5 s, all
-within 2e-5 of the signal range of an rtol-1e-8 reference.  ``BDF`` and
-``LSODA`` (dense Jacobian) stay selectable (scenario ``method``, ``--method``).  Output is sampled from the solver's dense output on a uniform
-grid (``sample_rate``, default 20 kHz).
+Default ``Rodas``: hpsnet's own RODAS4 (Hairer-Wanner; linearly implicit, L-stable,
+stiffly accurate, order 4(3), continuous extension of order 3), used when the system is
+an explicit ODE with diagonal A (no algebraic unknowns) -- else it falls back to Radau.
+It runs on the split ``f = L·y + r(t, y_S)`` (:func:`_fast_kernels`): the constant part of
+the analytic Jacobian is the matrix L, the state-dependent remainder r touches a few
+states only (hps_typical: 11 rows, 12 states), so an evaluation is one dense matvec and
+one small plain-float kernel (≈ 15 µs vs 68 µs for the former numpy-scalar b(·) on this
+machine).  The exact Jacobian (constant entries once, ≈ 20 varying ones per step) and
+∂f/∂t are generated; the LU of (1/(hγ))·I − J is a LAPACK band factorisation in the
+reverse-Cuthill-McKee order of the Jacobian pattern (half-bandwidths 10 for 105
+states).  Dense output is evaluated once at the end for the whole sample grid.
+Measured (hps_typical ``rate_3``, 2 s, 2-core machine): what limits the step is the
+phase accuracy of the self-excited valve/rack oscillation (≈ 110-180 Hz, some 300
+cycles in 2 s: its phase error accumulates) -- the error estimate is dominated by the
+housing, rack, pinion and column velocities, not by the kHz pipe modes (L-stability
+damps them) nor by the ripple.  rtol 1e-5 (default): 12.8k steps, ≈ 5 s, within
+3.3e-3 of the signal range of an rtol-1e-8 Radau reference (3e-5: 1.1 %, 1e-4: 4.5 %).
+The scipy solvers stay selectable (``method``): ``Radau`` with the sparse analytic
+Jacobian (the former default: ≈ 49 s for the same run), ``BDF``, ``LSODA``.
+Output is sampled on a uniform grid (``sample_rate``, default 20 kHz).
 
 Scenarios (model file)
 ----------------------
@@ -71,7 +82,7 @@ Scenarios (model file)
     outputs     = ["rack", "twist_angle"]      # columns of the result (default: all)
     rtol = 1e-5 ; atol = 1e-9                  # atol: one number for every state (default: rtol x per-state scales)
     sample_rate = 20000                        # Hz, output grid
-    method      = "Radau"                      # Radau (default) | BDF | LSODA
+    method      = "Rodas"                      # Rodas (default) | Radau | BDF | LSODA
     max_step    = 1e-3                         # s (default: none)
     start       = "steady"                     # "steady": hydraulic states at their steady state at t = 0
                                                # with the mechanics at rest; "rest": every state zero
@@ -114,7 +125,8 @@ from .errors import ModelError
 
 SCENARIO_KEYS = ("t_end", "description", "set", "replace", "outputs", "rtol", "atol", "sample_rate", "method", "max_step",
                  "start", "initial", "signals", "plot")
-METHODS = ("BDF", "Radau", "LSODA")
+METHODS = ("BDF", "Radau", "LSODA")          # the scipy.integrate solvers
+SOLVERS = ("Rodas",) + METHODS               # every accepted ``method`` (Rodas: hpsnet's own, the default)
 DEFAULT_SAMPLE_RATE = 20000.0
 DEFAULT_RTOL = 1e-5
 #: typical magnitudes per state kind, used for the default absolute tolerances (atol_i = rtol·scale_i)
@@ -147,7 +159,7 @@ class Scenario:
     rtol: float = DEFAULT_RTOL
     atol: float | None = None
     sample_rate: float = DEFAULT_SAMPLE_RATE
-    method: str = "Radau"
+    method: str = "Rodas"
     max_step: float = math.inf
     start: str = "steady"
     initial: dict = field(default_factory=dict)
@@ -237,9 +249,9 @@ def read_scenario(raw: dict, name: str | None, file: str | None = None, *, t_end
         sc.atol = num("atol", None)
     sc.sample_rate = num("sample_rate", DEFAULT_SAMPLE_RATE)
     sc.max_step = num("max_step", math.inf)
-    m = tab.get("method", "Radau")
-    if m not in METHODS:
-        raise ModelError(f"method must be one of {', '.join(METHODS)}, got {m!r}", file=file, where=f"{where} method")
+    m = tab.get("method", "Rodas")
+    if m not in SOLVERS:
+        raise ModelError(f"method must be one of {', '.join(SOLVERS)}, got {m!r}", file=file, where=f"{where} method")
     sc.method = m
     st = tab.get("start", "steady")
     if st not in ("steady", "rest"):
@@ -793,6 +805,40 @@ class Problem:
         top = sps.hstack([sps.csc_matrix((self.nm, self.nm)), sps.identity(self.nm, format="csc"),
                           sps.csc_matrix((self.nm, self.n - 2 * self.nm))]) if self.nm else None
         self._top = top
+        # fast path (explicit ODE, diagonal A): hoisted plain-float kernels, see _fast_kernels
+        self.fast = "td_fk" in ct.sources and not self.na
+        if self.fast:
+            pt = ct.patterns
+            self._fk = ct._fn("td_fk")(self._pl)
+            self._jk = ct._fn("td_jk")(self._pl)
+            self._jc = ct._fn("td_jc")(self._pl)(())[0]
+            self._jrows = np.concatenate([pt["f_y_const"][0], pt["f_y_var"][0]])
+            self._jcols = np.concatenate([pt["f_y_const"][1], pt["f_y_var"][1]])
+            self._L = np.zeros((self.n, self.n))
+            self._L[pt["f_y_const"]] = self._jc
+            self._rrows = pt["f_r"]
+            self._ftrows = pt["f_t"]
+            self._S = pt["f_S"]
+
+    # -- fast path: f = L·y + r(t, y_S), its Jacobian entries and ∂f/∂t --------------------
+    def f_fast(self, t, y):
+        """f(t, y) (NaNs outside a function's domain)."""
+        self.nfev += 1
+        f = self._L @ y
+        try:
+            r = self._fk([float(t)] + y[self._S].tolist())[0]
+        except (ValueError, OverflowError, ZeroDivisionError):
+            return np.full(self.n, np.nan)
+        f[self._rrows] += r
+        return f
+
+    def jac_entries(self, t, y):
+        """(values aligned with ``(_jrows, _jcols)``, ∂f/∂t as a dense vector)."""
+        self.njev += 1
+        jv, ftv = self._jk([float(t)] + y[self._S].tolist())
+        ft = np.zeros(self.n)
+        ft[self._ftrows] = ftv
+        return np.concatenate([self._jc, jv]), ft
 
     # -- the algebraic part -------------------------------------------------------
     def solve_z(self, t, y, z0=None):
@@ -833,6 +879,8 @@ class Problem:
 
     # -- f and its Jacobian ---------------------------------------------------------
     def rhs(self, t, y):
+        if self.fast:
+            return self.f_fast(t, y)
         self.nfev += 1
         try:
             z = self.solve_z(t, y)
@@ -871,6 +919,237 @@ class Problem:
         args = np.vstack([np.repeat(self.p[:, None], nt, axis=1), Y, Z]) if (len(self.p) + len(Y) + len(Z)) else np.zeros((0, nt))
         out = self.ct._fn("td_out")(args, t)[0]
         return out.reshape(nt, -1).T
+
+
+# =========================================================================== Rosenbrock integrator
+# RODAS4 (Hairer & Wanner, Solving ODEs II, sec. VI.4; coefficients of their rodas.f, METH = 1):
+# 6 stages, order 4 with an embedded order-3 solution, stiffly accurate and L-stable, with
+# a continuous extension of order 3.  Linearly implicit: one LU of (1/(hγ))·I − J per step,
+# no Newton iteration -- which suits a system whose Jacobian is exact and cheap.
+_RO_G = 0.25
+_RO_C = (0.0, 0.386, 0.21, 0.63, 1.0, 1.0)
+_RO_D = (0.25, -0.1043, 0.1035, -0.3620000000000023e-01)
+_RO_A = ((), (1.544,), (0.9466785280815826, 0.2557011698983284),
+         (3.314825187068521, 2.896124015972201, 0.9986419139977817),
+         (1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950))
+_RO_CC = ((), (-5.6688,), (-2.430093356833875, -0.2063599157091915),
+          (-0.1073529058151375, -9.594562251023355, -20.47028614809616),
+          (7.496443313967647, -10.24680431464352, -33.99990352819905, 11.70890893206160),
+          (8.083246795921522, -7.981132988064893, -31.52159432874371, 16.31930543123136, -6.058818238834054))
+_RO_D2 = (10.12623508344586, -7.487995877610167, -34.80091861555747, -7.992771707568823, 1.025137723295662)
+_RO_D3 = (-0.6762803392801253, 6.087714651680015, 16.43084320892478, 24.76722511418386, -6.594389125716872)
+
+
+class _FastODE:
+    """``f = L·y + r(t, y_S)`` of a :class:`Problem` in a bandwidth-reducing state order.
+
+    The order is the reverse Cuthill-McKee permutation of the Jacobian pattern (fixed at
+    derivation); the integrator works in it throughout, so the LU of ``(1/(hγ))·I − J``
+    is a LAPACK band factorisation (hps_typical: 105 states, half-bandwidths ≈ 10) and no
+    per-solve permutation is needed.  Dense LU when the band would not pay.
+    """
+
+    def __init__(self, prob: "Problem"):
+        import scipy.sparse as sps
+        from scipy.linalg import lapack
+        from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+        n = prob.n
+        self.prob, self.n = prob, n
+        rows, cols = prob._jrows, prob._jcols
+        pat = sps.coo_matrix((np.ones(rows.size), (rows, cols)), shape=(n, n)).tocsr()
+        pat = (pat + pat.T + sps.identity(n, format="csr")).tocsr()
+        perm = np.asarray(reverse_cuthill_mckee(pat, symmetric_mode=True), dtype=np.int64)
+        ip = np.empty(n, np.int64)
+        ip[perm] = np.arange(n)
+        self.perm, self.iperm = perm, ip
+        self.L = np.ascontiguousarray(prob._L[np.ix_(perm, perm)])
+        self.S = ip[prob._S]
+        self.rrows = ip[prob._rrows]
+        self.ftrows = ip[prob._ftrows]
+        pr, pc = ip[rows], ip[cols]
+        kl = int(max(0, np.max(pr - pc))) if rows.size else 0
+        ku = int(max(0, np.max(pc - pr))) if rows.size else 0
+        self.banded = (2 * kl + ku + 1) * 2 < n
+        self._jc = prob._jc
+        self._fk, self._jk = prob._fk, prob._jk
+        if self.banded:
+            ld = 2 * kl + ku + 1
+            self.kl, self.ku, self.ld = kl, ku, ld
+            self.pos = (kl + ku + pr - pc) + pc * ld          # flat index in the column-major (ld, n) band array
+            self.dpos = (kl + ku) + np.arange(n) * ld
+            self._trf, self._trs = lapack.dgbtrf, lapack.dgbtrs
+        else:
+            self.pos = pc * n + pr                              # column-major dense
+            self.dpos = np.arange(n) * (n + 1)
+            self._trf, self._trs = lapack.dgetrf, lapack.dgetrs
+        nc = self._jc.size
+        self._pos_c, self._pos_v = self.pos[:nc], self.pos[nc:]
+        self._template = np.zeros((self.ld if self.banded else n) * n)
+        self._template[self._pos_c] = -self._jc
+        self._jv = None
+
+    def f(self, t, y):
+        self.prob.nfev += 1
+        out = self.L @ y
+        try:
+            r = self._fk([float(t)] + y[self.S].tolist())[0]
+        except (ValueError, OverflowError, ZeroDivisionError):
+            return np.full(self.n, np.nan)
+        out[self.rrows] += r
+        return out
+
+    def jac(self, t, y):
+        """Store J(t, y) (entries) and return ∂f/∂t."""
+        self.prob.njev += 1
+        try:
+            jv, ftv = self._jk([float(t)] + y[self.S].tolist())
+        except (ValueError, OverflowError, ZeroDivisionError):
+            jv = np.full(self.prob._jrows.size - self._jc.size, np.nan)
+            ftv = np.full(self.ftrows.size, np.nan)
+        self._jv = jv
+        ft = np.zeros(self.n)
+        ft[self.ftrows] = ftv
+        return ft
+
+    def factor(self, fac):
+        """LU of fac·I − J; False if singular."""
+        n = self.n
+        buf = self._template.copy()
+        buf[self._pos_v] = -self._jv
+        buf[self.dpos] += fac
+        if self.banded:
+            lu, piv, info = self._trf(buf.reshape(n, self.ld).T, self.kl, self.ku, overwrite_ab=1)
+        else:
+            lu, piv, info = self._trf(buf.reshape(n, n).T, overwrite_a=1)
+        self._lu, self._piv = lu, piv
+        return info == 0
+
+    def solve(self, b):
+        if self.banded:
+            return self._trs(self._lu, self.kl, self.ku, b, self._piv)[0]
+        return self._trs(self._lu, self._piv, b)[0]
+
+
+def _rodas(ode: _FastODE, y0, t_end, rtol, atol, max_step, progress=None, wall0=None):
+    """Integrate with RODAS4 on [0, t_end]; returns (steps, failure, t_last, y_last, segments).
+
+    ``segments``: per accepted step (t_old, h, y_old, y_new, d2, d3) for the continuous
+    extension y(t_old + s·h) = y_old·(1−s) + s·(y_new + (1−s)·(d2 + s·d3)).
+    Step control as rodas.f: error = RMS of the embedded difference over
+    atol + rtol·max(|y|, |y_new|), h_new = h/max(1/6, min(5, err^¼/0.9)), with
+    Gustafsson's predictive controller; a non-finite stage rejects the step (h/5).
+    """
+    n = ode.n
+    y = np.asarray(y0, float).copy()
+    t = 0.0
+    C, D, A, CC = _RO_C, _RO_D, _RO_A, _RO_CC
+    a = [np.array(r) for r in A]
+    cc = [np.array(r) for r in CC]
+    d2, d3 = np.array(_RO_D2), np.array(_RO_D3)
+    hmax = min(max_step, t_end)
+    h = min(1e-5, hmax)
+    K = np.zeros((7, n))
+    d23 = np.array([_RO_D2, _RO_D3])
+    segs_t, segs_h, segs_y0, segs_y1, segs_d2, segs_d3 = [], [], [], [], [], []
+    steps = 0
+    failure = None
+    reject = False
+    h_acc, err_acc, n_acc = h, 1.0, 0
+    next_report = 0.1
+    wall0 = _time.perf_counter() if wall0 is None else wall0
+    f0 = ode.f(t, y)
+    ft = ode.jac(t, y)
+    last = False
+    while True:
+        if not reject:
+            if t + 1.0001 * h >= t_end:
+                h = t_end - t
+                last = True
+        if h <= 1e-14 * max(t, 1e-3):
+            failure = (t, f"step size underflow (h = {h:.3g} s)", y)
+            break
+        if not ode.factor(1.0 / (h * _RO_G)):
+            h *= 0.5
+            reject, last = True, False
+            continue
+        ih = 1.0 / h
+        K[6] = ft
+        K[0] = ode.solve(f0 + (h * D[0]) * ft)
+        for i in (1, 2, 3):
+            ci = np.zeros(7)
+            ci[:i] = ih * cc[i]
+            ci[6] = h * D[i]
+            K[i] = ode.solve(ode.f(t + C[i] * h, y + a[i] @ K[:i]) + ci @ K)
+        y5 = y + a[4] @ K[:4]
+        K[4] = ode.solve(ode.f(t + h, y5) + (ih * cc[4]) @ K[:4])
+        y6 = y5 + K[4]
+        K[5] = ode.solve(ode.f(t + h, y6) + (ih * cc[5]) @ K[:5])
+        ynew = y6 + K[5]
+        sk = atol + rtol * np.maximum(np.abs(y), np.abs(ynew))
+        e = K[5] / sk
+        err = math.sqrt(float(e @ e) / n)
+        if not math.isfinite(err):
+            h *= 0.2
+            reject, last = True, False
+            continue
+        fac = max(1.0 / 6.0, min(5.0, err ** 0.25 / 0.9))
+        hnew = h / fac
+        if err <= 1.0:
+            n_acc += 1
+            if n_acc > 1:
+                fg = (h_acc / h) * (err * err / err_acc) ** 0.25 / 0.9
+                fg = max(1.0 / 6.0, min(5.0, fg))
+                fac = max(fac, fg)
+                hnew = h / fac
+            h_acc, err_acc = h, max(1e-2, err)
+            segs_t.append(t)
+            segs_h.append(h)
+            segs_y0.append(y)
+            segs_y1.append(ynew)
+            dd = d23 @ K[:5]
+            segs_d2.append(dd[0])
+            segs_d3.append(dd[1])
+            steps += 1
+            t = t_end if last else t + h
+            y = ynew
+            if last:
+                break
+            hnew = min(hnew, hmax)
+            if reject:
+                hnew = min(hnew, h)
+            reject = False
+            h = hnew
+            f0 = ode.f(t, y)
+            if not np.all(np.isfinite(f0)):
+                failure = (t, "the right-hand side became non-finite", y)
+                break
+            ft = ode.jac(t, y)
+            if progress is not None and t >= next_report * t_end - 1e-15 and _time.perf_counter() - wall0 > 1.0:
+                while next_report * t_end <= t + 1e-15 and next_report <= 1.0 + 1e-9:
+                    next_report += 0.1
+                progress(f"t = {t:.4g} s of {t_end:g} s ({100 * t / t_end:.0f} %), {steps} steps, "
+                         f"{_time.perf_counter() - wall0:.1f} s")
+        else:
+            reject, last = True, False
+            h = hnew
+    segs = (np.array(segs_t), np.array(segs_h), segs_y0, segs_y1, segs_d2, segs_d3)
+    return steps, failure, t, y, segs
+
+
+def _rodas_dense(segs, grid, n):
+    """The continuous extension of the accepted steps at the sample times ``grid`` (n, len(grid))."""
+    st, sh, Y0, Y1, D2, D3 = segs
+    if not st.size or not grid.size:
+        return np.zeros((n, grid.size))
+    ends = st + sh
+    k = np.minimum(np.searchsorted(ends, grid - 1e-15 * np.maximum(1.0, np.abs(grid)), side="left"), st.size - 1)
+    s = np.clip((grid - st[k]) / sh[k], 0.0, 1.0)[:, None]
+    s1 = 1.0 - s
+    y0, y1, c2, c3 = np.asarray(Y0)[k], np.asarray(Y1)[k], np.asarray(D2)[k], np.asarray(D3)[k]
+    out = y0 * s1 + s * (y1 + s1 * (c2 + s * c3))
+    # at a step's start the extension is exactly y_old
+    return out.T
 
 
 class _InnerFailure(Exception):
@@ -916,6 +1195,8 @@ def compile_time(model, sc: Scenario, ts: TimeSymbolic | None = None) -> Compile
     }
     if na:
         src["td_g"] = generate("td_g", allv, [sp.Matrix([[e] for e in ts.g]), col(gz)], scalar=True)
+    if a_diag and not na:
+        _fast_kernels(ts, A_e, by, src, patterns)
     names = sc.outputs if sc.outputs is not None else ts.columns
     exprs = []
     for nme in names:
@@ -936,6 +1217,66 @@ def compile_time(model, sc: Scenario, ts: TimeSymbolic | None = None) -> Compile
         values=np.array([model.symbols[p.name] for p in ts.params], float), states=[s.name for s in ts.y],
         algebraic=[s.name for s in ts.z], n_mech=ts.n_mech, dofs=list(ts.dofs), state_kinds=list(ts.state_kinds),
         columns=list(names), sources=src, patterns=patterns, a_diagonal=a_diag)
+
+
+def _fast_kernels(ts: TimeSymbolic, A_e, by, src: dict, patterns: dict) -> None:
+    """Kernels of the explicit ODE ``ẏ = f(t, y)`` (diagonal A, no algebraic unknowns).
+
+    Split ``f(t, y) = L·y + r(t, y_S)``: an entry ``∂f_i/∂y_j`` that depends on
+    parameters only makes ``f_i`` affine in ``y_j`` with no cross term, so those entries
+    *are* the constant matrix ``L`` (springs, line constants, the ``u̇ = w`` block, 1/m
+    and 1/C already applied) and ``r_i = f_i|_{y_j = 0}`` holds the rest -- sources of t
+    and the nonlinear terms (orifices, friction), non-zero in a few rows only, depending
+    on a few states ``y_S``.  Per call: one dense ``L @ y`` and one plain-float kernel over
+    ``y_S`` (instead of ~100 scalar expressions).  Generated factories
+    (:func:`hpsnet.codegen.generate_kernel`, parameter-only sub-expressions hoisted):
+
+    * ``td_jc``: the entries of ``L`` (evaluated once per parameter vector);
+    * ``td_fk``: the non-zero ``r_i``;
+    * ``td_jk``: the state-dependent entries of ``∂f/∂y`` and the non-zero ``∂f/∂t``.
+    """
+    import sympy as sp
+
+    from .codegen import generate_kernel
+
+    nm = ts.n_mech
+    params = list(ts.params)
+    pset = set(params)
+    inv = {i: sp.Integer(-1) / e for (i, _, e) in A_e}
+    f = list(ts.y[nm:2 * nm]) + [inv[i] * b for i, b in enumerate(ts.b)]
+    const, vary = [], []
+    for i in range(nm):
+        const.append((i, nm + i, sp.Integer(1)))
+    for (i, j, d) in by:
+        e = inv[i] * d
+        (const if e.free_symbols <= pset else vary).append((nm + i, j, e))
+    lin_of = {}
+    for (i, j, _) in const:
+        lin_of.setdefault(i, []).append(ts.y[j])
+    r = []
+    for i, fi in enumerate(f):
+        ri = fi.xreplace({yj: 0 for yj in lin_of.get(i, [])}) if i in lin_of else fi
+        if ri != 0:
+            r.append((i, ri))
+    ft = []
+    for i, fi in r:
+        if ts.t in fi.free_symbols:
+            d = _drop_delta(sp.diff(fi, ts.t))
+            if d != 0:
+                ft.append((i, d))
+    used = set()
+    for e in [e for (_, e) in r] + [e for (_, _, e) in vary] + [e for (_, e) in ft]:
+        used |= e.free_symbols
+    S = [j for j, yj in enumerate(ts.y) if yj in used]
+    var = [ts.t] + [ts.y[j] for j in S]
+    src["td_jc"] = generate_kernel("td_jc", params, [], [[e for (_, _, e) in const]])
+    src["td_fk"] = generate_kernel("td_fk", params, var, [[e for (_, e) in r]])
+    src["td_jk"] = generate_kernel("td_jk", params, var, [[e for (_, _, e) in vary], [e for (_, e) in ft]])
+    patterns["f_y_const"] = (np.array([i for (i, _, _) in const], np.int64), np.array([j for (_, j, _) in const], np.int64))
+    patterns["f_y_var"] = (np.array([i for (i, _, _) in vary], np.int64), np.array([j for (_, j, _) in vary], np.int64))
+    patterns["f_r"] = np.array([i for (i, _) in r], np.int64)
+    patterns["f_t"] = np.array([i for (i, _) in ft], np.int64)
+    patterns["f_S"] = np.array(S, np.int64)
 
 
 def _generate_outputs(name, syms, exprs, t):
@@ -1229,7 +1570,21 @@ def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: st
                 t_last = tt
         except _InnerFailure as exc:
             failure = (exc.t, str(exc), y)
+    elif method == "Rodas" and prob.fast:
+        ode = _FastODE(prob)
+        Ys[:, 0] = y0
+        filled = 1
+        yp0 = y0[ode.perm]
+        steps, fail, t_last, y_last, segs = _rodas(ode, yp0, t_end, sc.rtol, atol_v[ode.perm], sc.max_step,
+                                                   progress=progress, wall0=wall0)
+        j1 = int(np.searchsorted(grid, t_last + 1e-12 * max(1.0, t_last), side="right"))
+        Ys[:, :j1] = _rodas_dense(segs, grid[:j1], n)[ode.iperm]
+        filled = j1
+        if fail is not None:
+            failure = (fail[0], fail[1], np.asarray(fail[2])[ode.iperm])
     else:
+        if method == "Rodas":          # an index-1 DAE or a non-diagonal A: the scipy solver
+            method = "Radau"
         cls = {"BDF": si.BDF, "Radau": si.Radau, "LSODA": si.LSODA}[method]
         jac = prob.jac if method != "LSODA" else (lambda t, y: prob.jac(t, y).toarray())
         kw = dict(rtol=sc.rtol, atol=atol_v, jac=jac)

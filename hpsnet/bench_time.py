@@ -1,0 +1,129 @@
+"""``hpsnet bench`` part for the time-domain engine (issue 4, "Benchmarks").
+
+On the benchmark model's scenario ``rate_3`` (steering wheel at 3 rad/s, pump ripple on):
+
+* ``rhs``: µs per right-hand-side evaluation f(t, y) -- the generated code
+  (:meth:`hpsnet.timedomain.Problem.rhs`) vs the hand-written numpy right-hand side
+  of ``benchmarks/hand_rhs_hps.py`` (same state, same parameters; ``max_rel_diff``
+  is their largest relative difference there);
+* ``simulate``: ``stiff_s`` -- wall time of the whole 2 s run with the default stiff
+  solver and the analytic Jacobian (compiled system from the cache, output sampling
+  included); ``rk4_s`` -- fixed-step classical RK4 at h = 1e-5 s (the thesis-style
+  step) on the same model, timed on the first ``RK4_SPAN`` s and scaled to the full
+  span (stated in the output); ``max_dev_rel`` -- the largest deviation between the
+  two over that same first span, relative to each signal's range there, over
+  twist_angle, boost_force, cylinder_pressure and every DOF (``worst`` names it).
+"""
+from __future__ import annotations
+
+import sys
+import time
+import timeit
+
+import numpy as np
+
+SCENARIO = "rate_3"
+RK4_STEP = 1e-5
+RK4_SPAN = 0.2
+SIGNALS = ("twist_angle", "boost_force", "cylinder_pressure")
+
+
+def _best(fn, repeat: int, number: int) -> float:
+    return min(timeit.repeat(fn, repeat=repeat, number=number)) / number
+
+
+def max_dev_rel(a, b, names) -> tuple[float, str]:
+    """max |a − b| / range(b) over the named signals of two Results on the same grid."""
+    n = min(a.t.size, b.t.size)
+    worst, which = 0.0, ""
+    for c in names:
+        if c not in a.columns or c not in b.columns:
+            continue
+        x, y = a[c][:n], b[c][:n]
+        rng = float(np.max(y) - np.min(y))
+        if rng <= 0:
+            continue
+        d = float(np.max(np.abs(x - y))) / rng
+        if d > worst:
+            worst, which = d, c
+    return worst, which
+
+
+def bench(res: dict, model, repeat: int, say) -> None:
+    from . import timedomain as td
+    from .bench import ROOT
+
+    say(f"time domain: compiling {SCENARIO}")
+    try:
+        ct = td.compiled(model, SCENARIO)
+    except Exception as exc:  # noqa: BLE001 - a model without the scenario: nothing to benchmark
+        say(f"time domain: skipped ({exc})")
+        return
+    sc = ct.scenario
+    prob = ct.problem()
+    y0 = td.initial_state(prob, sc)
+    rng = np.random.default_rng(0)
+    y = y0 + 0.1 * td._scales(ct, y0) * rng.standard_normal(y0.size)
+    t = 0.123
+
+    # ---- right-hand side: generated vs hand-written
+    sys.path.insert(0, str(ROOT))
+    try:
+        from benchmarks.hand_rhs_hps import make_rhs
+    finally:
+        sys.path.pop(0)
+    rhs_row = None
+    try:
+        hand = make_rhs(ct.params, ct.states, prob.p)
+    except (KeyError, ValueError):
+        hand = None
+    n_calls = 3000
+    g_us = _best(lambda: prob.rhs(t, y), repeat, n_calls) * 1e6
+    rhs = {"generated_us": g_us, "hand_us": None}
+    if hand is not None:
+        fg, fh = prob.rhs(t, y), hand(t, y)
+        rhs["max_rel_diff"] = float(np.max(np.abs(fg - fh) / np.maximum(np.abs(fh), 1e-300 + np.max(np.abs(fh)) * 1e-12)))
+        h_us = _best(lambda: hand(t, y), repeat, n_calls) * 1e6
+        rhs["hand_us"] = h_us
+        rhs["ratio_generated_over_hand"] = g_us / h_us
+        rhs_row = ["time domain: f(t, y) generated / hand-written", f"{g_us:.1f} / {h_us:.1f} µs = {g_us / h_us:.2f}", "≤ 1"]
+    res["rhs"] = rhs
+
+    # ---- 2 s rate_3, stiff solver + analytic Jacobian
+    say(f"time domain: {SCENARIO} over {sc.t_end:g} s, {sc.method} (stiff, analytic Jacobian)")
+    prob = ct.problem()
+    t0 = time.perf_counter()
+    stiff = td.integrate(prob, sc)
+    stiff_s = time.perf_counter() - t0
+
+    # ---- RK4 at 1e-5 s on the first RK4_SPAN s, scaled
+    span = min(RK4_SPAN, sc.t_end)
+    say(f"time domain: RK4 at h = {RK4_STEP:g} s over the first {span:g} s (scaled to {sc.t_end:g} s)")
+    import copy
+
+    sc_rk = copy.copy(sc)
+    sc_rk.t_end = span
+    prob_rk = ct.problem()
+    t0 = time.perf_counter()
+    rk = td.integrate(prob_rk, sc_rk, rk4_step=RK4_STEP)
+    rk_meas = time.perf_counter() - t0
+    rk_s = rk_meas * sc.t_end / span
+    names = list(SIGNALS) + list(ct.dofs)
+    dev, worst = max_dev_rel(stiff, rk, names)
+    res["simulate"] = {
+        "scenario": SCENARIO, "t_end": sc.t_end, "method": stiff.stats["method"], "rtol": sc.rtol,
+        "stiff_s": stiff_s, "stiff_steps": int(stiff.stats["steps"]), "stiff_nfev": int(stiff.stats["nfev"]),
+        "rk4_s": rk_s, "rk4_measured": {"t_end": span, "s": rk_meas, "steps": int(rk.stats["steps"]), "scaled_by": sc.t_end / span},
+        "speedup": rk_s / stiff_s, "max_dev_rel": dev, "worst": worst, "compared_over_s": span,
+        "signals": names,
+    }
+    rows = res.setdefault("_rows", [])
+    if rhs_row:
+        rows.append(rhs_row)
+    rows.extend([
+        [f"time domain: {SCENARIO} {sc.t_end:g} s, {stiff.stats['method']} + analytic Jacobian",
+         f"{stiff_s:.2f} s wall, {stiff.stats['steps']} steps, {stiff.stats['nfev']} f", "≤ 2 s"],
+        [f"time domain: RK4 h = {RK4_STEP:g} s, scaled from {span:g} s", f"{rk_s:.1f} s ({rk_meas:.2f} s measured)", ""],
+        ["time domain: RK4 / stiff", f"{rk_s / stiff_s:.1f}x", "≥ 20x"],
+        [f"time domain: max deviation over [0, {span:g}] s (of the range)", f"{dev:.2e} ({worst})", "≤ 1e-2"],
+    ])
