@@ -13,6 +13,11 @@ On the benchmark model's scenario ``rate_3`` (steering wheel at 3 rad/s, pump ri
   span (stated in the output); ``max_dev_rel`` -- the largest deviation between the
   two over that same first span, relative to each signal's range there, over
   twist_angle, boost_force, cylinder_pressure and every DOF (``worst`` names it).
+
+  RK4 at the thesis's 1e-5 s is UNSTABLE on this model: the valve-node pressures decay
+  at ~6e5 1/s and RK4's real stability interval is |h·λ| ≤ 2.785.  So ``rk4_s`` and
+  ``max_dev_rel`` use the largest stable step 2.5/ρ(J) (ρ the spectral radius of the
+  Jacobian at the start), and ``rk4_thesis_step`` reports the 1e-5 s run as measured.
 """
 from __future__ import annotations
 
@@ -96,25 +101,41 @@ def bench(res: dict, model, repeat: int, say) -> None:
     stiff = td.integrate(prob, sc)
     stiff_s = time.perf_counter() - t0
 
-    # ---- RK4 at 1e-5 s on the first RK4_SPAN s, scaled
-    span = min(RK4_SPAN, sc.t_end)
-    say(f"time domain: RK4 at h = {RK4_STEP:g} s over the first {span:g} s (scaled to {sc.t_end:g} s)")
+    # ---- fixed-step RK4: at the thesis-style step, and at the largest step RK4 is stable at
     import copy
 
-    sc_rk = copy.copy(sc)
-    sc_rk.t_end = span
-    prob_rk = ct.problem()
-    t0 = time.perf_counter()
-    rk = td.integrate(prob_rk, sc_rk, rk4_step=RK4_STEP)
-    rk_meas = time.perf_counter() - t0
-    rk_s = rk_meas * sc.t_end / span
+    span = min(RK4_SPAN, sc.t_end)
     names = list(SIGNALS) + list(ct.dofs)
+
+    def rk4(h):
+        sc_rk = copy.copy(sc)
+        sc_rk.t_end = span
+        t0 = time.perf_counter()
+        r = td.integrate(ct.problem(), sc_rk, rk4_step=h)
+        return r, time.perf_counter() - t0
+
+    # RK4's stability interval on the negative real axis is |h·λ| <= 2.785: take 2.5/ρ(J)
+    J = prob.jac(0.0, y0)
+    J = J.toarray() if hasattr(J, "toarray") else np.asarray(J)
+    rho = float(np.max(np.abs(np.linalg.eigvals(J))))
+    h_stable = min(RK4_STEP, 2.5 / rho)
+    h_stable = float(f"{h_stable:.1g}") if h_stable < RK4_STEP else RK4_STEP
+    say(f"time domain: RK4 at the thesis step h = {RK4_STEP:g} s and at the stable step h = {h_stable:g} s "
+        f"(spectral radius {rho:.3g} 1/s), each over the first {span:g} s, scaled to {sc.t_end:g} s")
+    rk_t, rk_t_meas = rk4(RK4_STEP)
+    dev_t, worst_t = max_dev_rel(stiff, rk_t, names)
+    rk, rk_meas = rk4(h_stable)
     dev, worst = max_dev_rel(stiff, rk, names)
+    scale = sc.t_end / span
+    rk_s = rk_meas * scale
     res["simulate"] = {
         "scenario": SCENARIO, "t_end": sc.t_end, "method": stiff.stats["method"], "rtol": sc.rtol,
         "stiff_s": stiff_s, "stiff_steps": int(stiff.stats["steps"]), "stiff_nfev": int(stiff.stats["nfev"]),
-        "rk4_s": rk_s, "rk4_measured": {"t_end": span, "s": rk_meas, "steps": int(rk.stats["steps"]), "scaled_by": sc.t_end / span},
+        "rk4_s": rk_s, "rk4_step": h_stable, "rk4_measured": {"t_end": span, "s": rk_meas, "steps": int(rk.stats["steps"]), "scaled_by": scale},
         "speedup": rk_s / stiff_s, "max_dev_rel": dev, "worst": worst, "compared_over_s": span,
+        "rk4_thesis_step": {"h": RK4_STEP, "s": rk_t_meas * scale, "max_dev_rel": dev_t, "worst": worst_t,
+                            "stable": bool(RK4_STEP * rho <= 2.785)},
+        "jacobian_spectral_radius": rho,
         "signals": names,
     }
     rows = res.setdefault("_rows", [])
@@ -123,7 +144,9 @@ def bench(res: dict, model, repeat: int, say) -> None:
     rows.extend([
         [f"time domain: {SCENARIO} {sc.t_end:g} s, {stiff.stats['method']} + analytic Jacobian",
          f"{stiff_s:.2f} s wall, {stiff.stats['steps']} steps, {stiff.stats['nfev']} f", "≤ 2 s"],
-        [f"time domain: RK4 h = {RK4_STEP:g} s, scaled from {span:g} s", f"{rk_s:.1f} s ({rk_meas:.2f} s measured)", ""],
-        ["time domain: RK4 / stiff", f"{rk_s / stiff_s:.1f}x", "≥ 20x"],
-        [f"time domain: max deviation over [0, {span:g}] s (of the range)", f"{dev:.2e} ({worst})", "≤ 1e-2"],
+        [f"time domain: RK4 h = {RK4_STEP:g} s (thesis step), scaled from {span:g} s",
+         f"{rk_t_meas * scale:.1f} s; deviation {dev_t:.2g} ({worst_t}): " + ("stable" if RK4_STEP * rho <= 2.785 else f"UNSTABLE (h·ρ = {RK4_STEP * rho:.2g} > 2.785)"), ""],
+        [f"time domain: RK4 h = {h_stable:g} s (largest stable), scaled from {span:g} s", f"{rk_s:.1f} s ({rk_meas:.2f} s measured)", ""],
+        ["time domain: RK4 (stable step) / stiff", f"{rk_s / stiff_s:.1f}x", "≥ 20x"],
+        [f"time domain: max deviation stiff vs RK4 (stable step) over [0, {span:g}] s", f"{dev:.2e} ({worst})", "≤ 1e-2"],
     ])

@@ -125,7 +125,7 @@ def register(add) -> None:
     p.add_argument("--t-end", type=float, default=None, metavar="T", help="simulated time [s] (overrides the scenario's t_end)")
     p.add_argument("--out", metavar="PATH.csv|.npz", help="write the signals (header t,<signal>,...)")
     p.add_argument("--plot", metavar="PATH.png", help="draw the scenario's panels")
-    p.add_argument("--method", choices=("BDF", "Radau", "LSODA"), default=None, help="integrator (default: the scenario's, else BDF)")
+    p.add_argument("--method", choices=("Rodas", "Radau", "BDF", "LSODA"), default=None, help="integrator (default: the scenario's, else Rodas)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
