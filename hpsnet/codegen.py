@@ -184,3 +184,20 @@ def generate_kernel(name: str, const_syms: list, var_syms: list, outputs: list) 
     lines.append("        return (" + ", ".join(outs) + ",)")
     lines.append("    return kernel")
     return "\n".join(lines) + "\n"
+
+
+class GeneratedFunctions:
+    """Mixin for the compiled (cached) forms: ``sources`` holds generated code by name and
+    ``_fn(name)`` compiles it once per process; the compiled functions are not pickled."""
+
+    def __getstate__(self):
+        d = dict(self.__dict__)
+        d["_fns"] = {}
+        return d
+
+    def _fn(self, name):
+        f = self._fns.get(name)
+        if f is None:
+            f = self._fns[name] = compile_source(self.sources[name], name)
+        return f
+

@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from . import cache
+from .codegen import GeneratedFunctions
 from .errors import ModelError
 
 
@@ -320,7 +321,7 @@ def _eliminate_singletons(T, unknowns, kinds, labels):
 
 # --------------------------------------------------------------------------- compiled
 @dataclass
-class CompiledNetwork:
+class CompiledNetwork(GeneratedFunctions):
     """T(s) of a network, compiled.  ``T(s_array) -> (k, n, n)`` complex (equilibrated)."""
 
     file: str
@@ -338,19 +339,6 @@ class CompiledNetwork:
     row_scale: np.ndarray | None = None
     col_scale: np.ndarray | None = None
     _fns: dict = field(default_factory=dict, repr=False, compare=False)
-
-    def __getstate__(self):
-        d = dict(self.__dict__)
-        d["_fns"] = {}
-        return d
-
-    def _fn(self, name):
-        from .codegen import compile_source
-
-        f = self._fns.get(name)
-        if f is None:
-            f = self._fns[name] = compile_source(self.sources[name], name)
-        return f
 
     # -- operating point ---------------------------------------------------------------
     def _opvec(self):

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from .codegen import GeneratedFunctions
 from .errors import ModelError
 
 
@@ -232,7 +233,7 @@ def _structural_check(model, hyd, col, unknowns, per_term, residuals):
 
 # --------------------------------------------------------------------------- compiled solver
 @dataclass
-class CompiledSteady:
+class CompiledSteady(GeneratedFunctions):
     params: list[str]              # model parameter names (order of the p vector)
     inputs: list[str]              # operating input names
     unknowns: list[str]
@@ -241,19 +242,6 @@ class CompiledSteady:
     sources: dict
     checks: dict = field(default_factory=dict)   # component -> source of its check expr
     _fns: dict = field(default_factory=dict, repr=False, compare=False)
-
-    def __getstate__(self):
-        d = dict(self.__dict__)
-        d["_fns"] = {}
-        return d
-
-    def _fn(self, name):
-        from .codegen import compile_source
-
-        f = self._fns.get(name)
-        if f is None:
-            f = self._fns[name] = compile_source(self.sources[name], name)
-        return f
 
     def residual(self, p, u, z):
         return self._fn("steady_F")(np.concatenate([p, u, z]))[0][:, 0]

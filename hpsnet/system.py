@@ -13,12 +13,12 @@ from pathlib import Path
 import numpy as np
 
 from . import cache
-from .codegen import compile_source, generate
+from .codegen import GeneratedFunctions, generate
 from .errors import ModelError
 
 
 @dataclass
-class CompiledMechanical:
+class CompiledMechanical(GeneratedFunctions):
     file: str
     model_name: str
     dofs: list[str]
@@ -29,17 +29,6 @@ class CompiledMechanical:
     sources: dict[str, str]           # generated code
     condensed: list[str] = field(default_factory=list)
     _fns: dict = field(default_factory=dict, repr=False, compare=False)
-
-    def __getstate__(self):
-        d = dict(self.__dict__)
-        d["_fns"] = {}
-        return d
-
-    def _fn(self, name):
-        f = self._fns.get(name)
-        if f is None:
-            f = self._fns[name] = compile_source(self.sources[name], name)
-        return f
 
     def param_vector(self, values=None) -> np.ndarray:
         """The parameter vector: file values, updated from a dict or an array."""

@@ -121,6 +121,7 @@ from typing import Any
 import numpy as np
 
 from . import cache
+from .codegen import GeneratedFunctions
 from .errors import ModelError
 
 SCENARIO_KEYS = ("t_end", "description", "set", "replace", "outputs", "rtol", "atol", "sample_rate", "method", "max_step",
@@ -708,7 +709,7 @@ def _sparse_entries(rows_exprs, syms):
 
 
 @dataclass
-class CompiledTime:
+class CompiledTime(GeneratedFunctions):
     file: str
     model_name: str
     scenario: Scenario
@@ -724,19 +725,6 @@ class CompiledTime:
     patterns: dict                 # name -> (rows, cols, shape)
     a_diagonal: bool = False
     _fns: dict = field(default_factory=dict, repr=False, compare=False)
-
-    def __getstate__(self):
-        d = dict(self.__dict__)
-        d["_fns"] = {}
-        return d
-
-    def _fn(self, name):
-        f = self._fns.get(name)
-        if f is None:
-            from .codegen import compile_source
-
-            f = self._fns[name] = compile_source(self.sources[name], name)
-        return f
 
     def param_vector(self, values: dict | None = None) -> np.ndarray:
         p = self.values.copy()
