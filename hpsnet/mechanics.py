@@ -113,6 +113,25 @@ def param_derivatives(mat, params):
     return out
 
 
+def set_params(model: Model, comp, cname: str, psym: dict, allowed: dict) -> None:
+    """Bind a component's parameters to sympy values for its ``equations``: a symbol (given in
+    the file), a number (a default), or a parsed expression of t (sources)."""
+    import sympy as sp
+
+    for pname, pv in model.params[cname].items():
+        where = f"component {cname!r} ({comp.type_name()}): parameter {pname!r}"
+        if pv.expr is not None:
+            try:
+                val = _parse_expression(pv.expr, allowed, where)
+            except ModelError as exc:
+                raise exc.located(file=model.file)
+        elif pv.symbol is not None:
+            val = psym[pv.symbol]
+        else:
+            val = sp.Float(pv.value) if pv.value != int(pv.value) else sp.Integer(int(pv.value))
+        setattr(comp, pname, val)
+
+
 def collect(model: Model):
     """Run every component's equations; return the raw node-space data."""
     import sympy as sp
@@ -127,18 +146,7 @@ def collect(model: Model):
     flows: dict[str, list] = {nid: [] for nid in model.nodes}
     constraints: list[tuple[str, Any]] = []
     for cname, comp in model.components.items():
-        for pname, pv in model.params[cname].items():
-            where = f"component {cname!r} ({comp.type_name()}): parameter {pname!r}"
-            if pv.expr is not None:
-                try:
-                    val = _parse_expression(pv.expr, allowed, where)
-                except ModelError as exc:
-                    raise exc.located(file=model.file)
-            elif pv.symbol is not None:
-                val = psym[pv.symbol]
-            else:
-                val = sp.Float(pv.value) if pv.value != int(pv.value) else sp.Integer(int(pv.value))
-            setattr(comp, pname, val)
+        set_params(model, comp, cname, psym, allowed)
         local = {}
         for pname in comp.ports:
             local[pname] = model.port_node[(cname, pname)]

@@ -50,20 +50,7 @@ class Collected:
     freq: dict             # component -> CompRecord (frequency(), where defined)
 
 
-def _set_params(model, comp, cname, psym, allowed):
-    import sympy as sp
-
-    from .mechanics import _parse_expression
-
-    for pname, pv in model.params[cname].items():
-        where = f"component {cname!r} ({comp.type_name()}): parameter {pname!r}"
-        if pv.expr is not None:
-            val = _parse_expression(pv.expr, allowed, where)
-        elif pv.symbol is not None:
-            val = psym[pv.symbol]
-        else:
-            val = sp.Float(pv.value) if pv.value != int(pv.value) else sp.Integer(int(pv.value))
-        setattr(comp, pname, val)
+from .mechanics import set_params as _set_params  # noqa: E402  (one definition for every assembly)
 
 
 def collect(model) -> Collected:
