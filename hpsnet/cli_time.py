@@ -119,7 +119,7 @@ def plot_result(res, sc, path, title=""):
     atomic_write(path, buf.getvalue())
 
 
-def register(add) -> None:
+def _register_simulate(add) -> None:
     p = add("simulate", cmd_simulate, "time-domain simulation of the nonlinear network under a scenario")
     p.add_argument("--scenario", required=True, metavar="NAME", help="a [scenarios.NAME] of the model file")
     p.add_argument("--t-end", type=float, default=None, metavar="T", help="simulated time [s] (overrides the scenario's t_end)")
@@ -543,10 +543,7 @@ def _plot_stability(res, path):
     plt.close(fig)
 
 
-_register_simulate = register
-
-
-def register(add) -> None:  # noqa: F811 - extends the simulate registration above
+def register(add) -> None:
     _register_simulate(add)
     p = add("sweep-scenario", cmd_sweep_scenario, "rerun a scenario over values of a parameter; ripple amplitude vs frequency (Fig 4.18)")
     p.add_argument("--scenario", required=True, metavar="NAME")
