@@ -53,7 +53,9 @@ def cmd_modal(args) -> int:
 
         mode_shapes(modes, args.plot, title=f"{cm.model_name}: mechanical mode shapes (unit max)")
     if args.json:
-        dump_json({"modes": modes.as_json()["modes"]})
+        keys = ("frequency_hz", "damping_ratio", "dominant", "shape", "energy")   # the documented contract
+        out = modes.as_json()["modes"]
+        dump_json({"modes": out if args.details else [{k: m[k] for k in keys} for m in out]})
         return 0
     rows = []
     for k, m in enumerate(modes.as_json()["modes"]):
@@ -212,6 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
     add("matrices", cmd_matrices, "mass, damping and stiffness matrices at the file's parameter values (SI)")
     p = add("modal", cmd_modal, "natural frequencies, damping ratios, mode shapes, energy fractions")
     p.add_argument("--plot", metavar="PATH.png", help="draw the mode shapes")
+    p.add_argument("--details", action="store_true", help="--json: add damped frequency, eigenvalue and a rigid-mode flag")
     p = add("equations", cmd_equations, "the equations of motion, symbolically, per DOF")
     p.add_argument("--latex", action="store_true", help="LaTeX instead of plain text")
     p = add("sensitivity", cmd_sensitivity, "analytic d f_i / d p_j of every mode to every parameter")

@@ -59,6 +59,13 @@ def test_matrices_json_agrees_with_no_cache_and_table(capsys):
     assert "12 DOFs" in out and "steering_wheel" in out
 
 
+def test_modal_json_details(capsys):
+    modes = run_json(capsys, "modal", str(MODEL), "--json", "--details")["modes"]
+    assert modes[0]["rigid"] is True and not any(m["rigid"] for m in modes[1:])
+    for m in modes[1:]:
+        assert m["damped_frequency_hz"] > 0 and len(m["eigenvalue"]) == 2
+
+
 def test_modal_json(capsys):
     d = run_json(capsys, "modal", str(MODEL), "--json")
     assert "modes" in d
@@ -66,11 +73,10 @@ def test_modal_json(capsys):
     assert len(modes) == len(DOFS)
     f = [m["frequency_hz"] for m in modes]
     assert f == sorted(f)
-    assert f[0] == 0.0 and modes[0]["rigid"] is True
+    assert f[0] == 0.0
     assert sum(1 for m in modes if m["frequency_hz"] == 0.0) == 1
     for m in modes:
-        for key in ("frequency_hz", "damping_ratio", "dominant", "shape", "energy"):
-            assert key in m
+        assert set(m) == {"frequency_hz", "damping_ratio", "dominant", "shape", "energy"}   # exactly the contract
         assert m["dominant"] in DOFS
         assert set(m["shape"]) == set(DOFS) and set(m["energy"]) == set(DOFS)
         sh = np.array([m["shape"][k] for k in DOFS])
