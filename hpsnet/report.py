@@ -11,13 +11,15 @@ import tempfile
 def table(headers: list[str], rows: list[list], *, title: str | None = None) -> str:
     cells = [[_fmt(c) for c in r] for r in rows]
     widths = [max(len(h), *(len(r[i]) for r in cells)) if cells else len(h) for i, h in enumerate(headers)]
+    # numbers right-aligned, text left-aligned (the first column is always a label)
+    numeric = [i > 0 and all(isinstance(r[i], (int, float)) for r in rows) for i in range(len(headers))]
     out = []
     if title:
         out.append(title)
-    out.append("  ".join(h.rjust(w) if i else h.ljust(w) for i, (h, w) in enumerate(zip(headers, widths))))
+    out.append("  ".join(h.rjust(w) if num else h.ljust(w) for h, w, num in zip(headers, widths, numeric)).rstrip())
     out.append("  ".join("-" * w for w in widths))
     for r in cells:
-        out.append("  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))))
+        out.append("  ".join(c.rjust(w) if num else c.ljust(w) for c, w, num in zip(r, widths, numeric)).rstrip())
     return "\n".join(out)
 
 
