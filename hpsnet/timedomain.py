@@ -89,6 +89,10 @@ Scenarios (model file)
     initial     = { "rack" = 0.001, "rack.v" = 0.0 }   # initial values of named states
     plot        = [["steering_wheel", "pinion"], ["twist_angle"]]   # panels of --plot
 
+    [scenarios.NAME.replace.driver]            # swap a component for this scenario (same ports):
+    type  = "rotational.SpeedSource"           # e.g. the driver's torque source for a speed input
+    omega = "3"
+
 Derived signals: ``[analysis.signals]`` (model-wide) and
 ``[scenarios.NAME.signals]`` (per scenario, adding to / replacing the
 model-wide ones), ``name = "expression"``.  Names usable in an expression:
@@ -102,8 +106,8 @@ defined before.  Example (``hps_typical``)::
 
     [analysis.signals]
     twist_angle = "valve.spool - valve.sleeve"
-    boost_force = "cylinder.piston_area*(cylinder.A - cylinder.B)"
-    cylinder_pressure = "cylinder.A - cylinder.B"
+    boost_force = "A_p*(cylinder.A - cylinder.B)"
+    cylinder_pressure = "cylinder.A"
 """
 from __future__ import annotations
 
