@@ -81,11 +81,12 @@ def generate(name: str, params: list, outputs: list, *, extra_args: tuple = (), 
 
 def compile_source(source: str, name: str):
     """Turn generated source into a function (no sympy needed)."""
+    import functools
     import math
 
     import numpy  # noqa: F401  (the generated code refers to numpy.*)
 
-    namespace = {"numpy": np, "math": math}
+    namespace = {"numpy": np, "math": math, "functools": functools}   # sympy prints Min/Max via functools.reduce
     code = compile(source, f"<hpsnet-generated {name}>", "exec")
     exec(code, namespace)
     return namespace[name]

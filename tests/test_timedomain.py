@@ -193,6 +193,49 @@ t_end = 0.5
     assert "rotor" in res.columns and "drive" not in res.columns
 
 
+def test_speed_source_with_a_ramped_speed(tmp_path):
+    """omega = ramp(0, 0.2, 0, 3): the prescribed angle is the integral of a Piecewise (its
+    generated code uses Min/Max); angle and reaction follow the closed form."""
+    k = 50.0
+    text = f"""
+[model]
+name = "soft_start"
+[components.drive]
+type = "rotational.SpeedSource"
+omega = "ramp(0, 0.2, 0, 3)"
+[components.spring]
+type = "rotational.Spring"
+k = "{k} N*m/rad"
+[components.ground]
+type = "rotational.Fixed"
+[components.rotor]
+type = "rotational.Inertia"
+J = "0.1 kg*m^2"
+[components.holder]
+type = "rotational.Spring"
+k = "10 N*m/rad"
+[components.ground2]
+type = "rotational.Fixed"
+[[connections]]
+ports = ["drive.flange", "spring.a"]
+[[connections]]
+ports = ["spring.b", "ground.flange"]
+[[connections]]
+ports = ["rotor.flange", "holder.a"]
+[[connections]]
+ports = ["holder.b", "ground2.flange"]
+[analysis.signals]
+drive_angle = "drive.flange"
+[scenarios.run]
+t_end = 0.5
+"""
+    res = td.simulate(_write(tmp_path, text), "run")
+    t = res.t
+    angle = np.where(t < 0.2, 7.5 * t ** 2, 0.3 + 3.0 * (t - 0.2))      # ∫ ramp: 15·t²/2, then 3 rad/s
+    np.testing.assert_allclose(res["drive_angle"], angle, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(res["drive.torque"], k * angle, rtol=1e-9, atol=1e-10)
+
+
 # ----------------------------------------------------------------------------- valve-cylinder-mass by hand
 VC = dict(Q=1.2e-4, Cd=0.7, B1=0.3e-3, B2=0.385e-3, W1=2.5e-3, W2=8e-3, R=0.011, phi_key=0.035, Ap=8.8e-4, V=1e-4,
           m=20.0, k=5e4, d=300.0, w=0.02)
