@@ -132,11 +132,28 @@ def set_params(model: Model, comp, cname: str, psym: dict, allowed: dict) -> Non
         setattr(comp, pname, val)
 
 
+def run_equations(model: Model, cname: str, psym: dict, allowed: dict, node_syms: dict, t):
+    """Bind a component's parameters and run its time-domain ``equations``; the filled context."""
+    import sympy as sp
+
+    from .component import Equations
+
+    comp = model.components[cname]
+    set_params(model, comp, cname, psym, allowed)
+    local = {p: model.port_node[(cname, p)] for p in comp.ports}
+    local.update({i: model.port_node[(cname, i)] for i in comp.internal})
+    eq = Equations(comp, local, node_syms, t, sp)
+    try:
+        comp.equations(eq)
+    except ModelError as exc:
+        raise exc.located(file=model.file, where=f"component {cname!r}")
+    return eq
+
+
 def collect(model: Model):
     """Run every component's equations; return the raw node-space data."""
     import sympy as sp
 
-    from .component import Equations
 
     t = sp.Symbol("t")
     psym = {name: sp.Symbol(name) for name in model.symbols}
@@ -146,17 +163,7 @@ def collect(model: Model):
     flows: dict[str, list] = {nid: [] for nid in model.nodes}
     constraints: list[tuple[str, Any]] = []
     for cname, comp in model.components.items():
-        set_params(model, comp, cname, psym, allowed)
-        local = {}
-        for pname in comp.ports:
-            local[pname] = model.port_node[(cname, pname)]
-        for iname in comp.internal:
-            local[iname] = model.port_node[(cname, iname)]
-        eq = Equations(comp, local, node_syms, t, sp)
-        try:
-            comp.equations(eq)
-        except ModelError as exc:
-            raise exc.located(file=model.file, where=f"component {cname!r}")
+        eq = run_equations(model, cname, psym, allowed, node_syms, t)
         for ft in eq.flows:
             flows[ft.node].append((cname, sp.sympify(ft.expr), ft.linear))
         for c in eq.constraints:

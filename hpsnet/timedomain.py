@@ -444,9 +444,7 @@ class TimeSymbolic:
 def derive(model, sc: Scenario) -> TimeSymbolic:
     import sympy as sp
 
-    from .component import Equations
-    from .mechanics import jacobian
-    from .operating import _set_params
+    from .mechanics import jacobian, run_equations
 
     t = sp.Symbol("t")
     psym = {name: sp.Symbol(name) for name in model.symbols}
@@ -457,17 +455,7 @@ def derive(model, sc: Scenario) -> TimeSymbolic:
     residuals, variables, var_owner = [], [], {}
     single_constraints = []   # (component, node) of constraints on one mechanical node
     for cname, comp in model.components.items():
-        try:
-            _set_params(model, comp, cname, psym, allowed)
-        except ModelError as exc:
-            raise exc.located(file=model.file)
-        local = {p: model.port_node[(cname, p)] for p in comp.ports}
-        local.update({i: model.port_node[(cname, i)] for i in comp.internal})
-        eq = Equations(comp, local, node_syms, t, sp)
-        try:
-            comp.equations(eq)
-        except ModelError as exc:
-            raise exc.located(file=model.file, where=f"component {cname!r}")
+        eq = run_equations(model, cname, psym, allowed, node_syms, t)
         for ft in eq.flows:
             flows[ft.node].append((cname, sp.sympify(ft.expr)))
         for r in eq.residuals:
@@ -479,7 +467,7 @@ def derive(model, sc: Scenario) -> TimeSymbolic:
             raise model.error(f"equations declare {len(eq.variables)} internal variable(s) but {len(eq.residuals)} residual(s)",
                               where=f"component {cname!r}")
         for c in eq.constraints:
-            ns = [n for n in set(local.values()) if node_syms[n][0] in sp.sympify(c).free_symbols]
+            ns = [n for n in set(eq.nodes.values()) if node_syms[n][0] in sp.sympify(c).free_symbols]
             if len(ns) == 1:
                 single_constraints.append((cname, ns[0]))
 

@@ -153,14 +153,14 @@ initial = {{ m1 = 0.01, m3 = -0.02, "m2.v" = 0.5 }}
     assert np.std(res["m1"]) > 1e-3     # it does move
 
 
-def test_speed_source_reaction_is_k_omega_t(tmp_path):
-    k, w = 50.0, 2.0
-    text = f"""
+def _driven(omega: str, k: float) -> str:
+    """A spring driven by a SpeedSource against ground, beside an independent held rotor."""
+    return f"""
 [model]
 name = "driven"
 [components.drive]
 type = "rotational.SpeedSource"
-omega = "{w}"
+omega = "{omega}"
 [components.spring]
 type = "rotational.Spring"
 k = "{k} N*m/rad"
@@ -187,7 +187,11 @@ drive_angle = "drive.flange"
 [scenarios.run]
 t_end = 0.5
 """
-    res = td.simulate(_write(tmp_path, text), "run")
+
+
+def test_speed_source_reaction_is_k_omega_t(tmp_path):
+    k, w = 50.0, 2.0
+    res = td.simulate(_write(tmp_path, _driven(str(w), k)), "run")
     np.testing.assert_allclose(res["drive.torque"], k * w * res.t, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(res["drive_angle"], w * res.t, rtol=1e-12, atol=1e-15)
     assert "rotor" in res.columns and "drive" not in res.columns
@@ -197,39 +201,7 @@ def test_speed_source_with_a_ramped_speed(tmp_path):
     """omega = ramp(0, 0.2, 0, 3): the prescribed angle is the integral of a Piecewise (its
     generated code uses Min/Max); angle and reaction follow the closed form."""
     k = 50.0
-    text = f"""
-[model]
-name = "soft_start"
-[components.drive]
-type = "rotational.SpeedSource"
-omega = "ramp(0, 0.2, 0, 3)"
-[components.spring]
-type = "rotational.Spring"
-k = "{k} N*m/rad"
-[components.ground]
-type = "rotational.Fixed"
-[components.rotor]
-type = "rotational.Inertia"
-J = "0.1 kg*m^2"
-[components.holder]
-type = "rotational.Spring"
-k = "10 N*m/rad"
-[components.ground2]
-type = "rotational.Fixed"
-[[connections]]
-ports = ["drive.flange", "spring.a"]
-[[connections]]
-ports = ["spring.b", "ground.flange"]
-[[connections]]
-ports = ["rotor.flange", "holder.a"]
-[[connections]]
-ports = ["holder.b", "ground2.flange"]
-[analysis.signals]
-drive_angle = "drive.flange"
-[scenarios.run]
-t_end = 0.5
-"""
-    res = td.simulate(_write(tmp_path, text), "run")
+    res = td.simulate(_write(tmp_path, _driven("ramp(0, 0.2, 0, 3)", k)), "run")
     t = res.t
     angle = np.where(t < 0.2, 7.5 * t ** 2, 0.3 + 3.0 * (t - 0.2))      # ∫ ramp: 15·t²/2, then 3 rad/s
     np.testing.assert_allclose(res["drive_angle"], angle, rtol=1e-9, atol=1e-12)
