@@ -2,11 +2,26 @@
 
 The rigid wheel (an Inertia on ``wheel_rot``) is joined to the contact patch
 (internal DOF ``patch``, inertia J_patch) by the tyre's twist spring/damper;
-the patch is loaded by ground friction T_g·tanh(β·φ̇_patch) (time domain
-only).  Laterally, the wheel centre (``wheel_lat``) is held to the ground by
-the tyre's lateral stiffness/damping (eq 3.8).
+the patch is loaded by ground friction (time domain only; linear analyses
+leave it out, as they leave out every friction).  Laterally, the wheel centre
+(``wheel_lat``) is held to the ground by the tyre's lateral stiffness/damping
+(eq 3.8).
+
+Ground friction, option ``ground``:
+
+* ``"tanh"`` (default, thesis eq 3.11): T = T_g·tanh(β·φ̇_patch) -- the full
+  scrub torque as soon as the patch moves;
+* ``"bristle"``: the parking torque builds up with the patch's rotation, as a
+  tyre's does while its tread deflects before the whole footprint slides
+  (Dahl's friction model, smoothed): T = T_g·z, with the internal variable
+  z (|z| ≤ 1) obeying φ_slide·ż = φ̇·(1 − z·tanh(β·φ̇)).  From rest, turning
+  one way, z = 1 − exp(−φ/φ_slide): the torque reaches 63 % of T_g after
+  φ_slide of patch rotation and its initial stiffness is T_g/φ_slide; on a
+  reversal it unloads through the same stiffness (hysteresis, no jump).
+  The thesis's model has no such build-up, but its results show one: its
+  torsion-bar twist "keeps increasing until the 1.0 second mark" at 3 rad/s.
 """
-from hpsnet.component import Component, Param
+from hpsnet.component import Component, Option, Param
 from hpsnet.ports import ROT, TRANS
 
 
@@ -22,11 +37,25 @@ class Tyre(Component):
         "d_lat": Param("N*s/m", default=0.0, nonnegative=True, doc="lateral damping"),
         "T_ground": Param("N*m", default=0.0, nonnegative=True, doc="ground friction torque amplitude on the patch"),
         "beta": Param("s/rad", default=1000.0, positive=True, doc="tanh sharpness of the ground friction"),
+        "phi_slide": Param("rad", default=0.035, positive=True,
+                           doc="ground = bristle: patch rotation over which the ground torque builds up (63 %)"),
     }
+    options = {"ground": Option(("tanh", "bristle"), "tanh",
+                                "ground friction: full scrub torque at once (tanh), or built up over phi_slide (bristle)")}
 
     def equations(self, eq):
         tw = self.k_twist * (eq.x("wheel_rot") - eq.x("patch")) + self.d_twist * (eq.v("wheel_rot") - eq.v("patch"))
         eq.flow("wheel_rot", tw)
         eq.flow("patch", -tw + self.J_patch * eq.a("patch"))
-        eq.flow("patch", self.T_ground * eq.sym.tanh(self.beta * eq.v("patch")), linear=False)
+        w = eq.v("patch")
+        if self.ground == "bristle":
+            z = eq.variable("z")
+            eq.residual(self.phi_slide * eq.der(z) - w * (1 - z * eq.sym.tanh(self.beta * w)))
+            eq.flow("patch", self.T_ground * z, linear=False)
+        else:
+            eq.flow("patch", self.T_ground * eq.sym.tanh(self.beta * w), linear=False)
         eq.flow("wheel_lat", self.k_lat * eq.x("wheel_lat") + self.d_lat * eq.v("wheel_lat"))
+
+    def frequency(self, eq):
+        """Nothing beyond the linear mechanical part (M, C, K): the ground friction, and with it the
+        bristle state z, is time-domain only like every friction."""
