@@ -957,25 +957,27 @@ class _FastODE:
             ld = 2 * kl + ku + 1
             self.kl, self.ku, self.ld = kl, ku, ld
             self.pos = (kl + ku + pr - pc) + pc * ld          # flat index in the column-major (ld, n) band array
-            self.dpos = (kl + ku) + np.arange(n) * ld
+            self._diag = slice(kl + ku, None, ld)               # the diagonal's flat positions
             self._trf, self._trs = lapack.dgbtrf, lapack.dgbtrs
         else:
             self.pos = pc * n + pr                              # column-major dense
-            self.dpos = np.arange(n) * (n + 1)
+            self._diag = slice(None, None, n + 1)
             self._trf, self._trs = lapack.dgetrf, lapack.dgetrs
         nc = self._jc.size
         self._pos_c, self._pos_v = self.pos[:nc], self.pos[nc:]
         self._template = np.zeros((self.ld if self.banded else n) * n)
         self._template[self._pos_c] = -self._jc
-        self._jv = None
+        self._njv = None
 
-    def f(self, t, y):
+    def f(self, t, y, out=None):
+        """f(t, y), into ``out`` (a contiguous float vector) when given; NaNs outside a function's domain."""
         self.prob.nfev += 1
-        out = self.L @ y
+        out = np.dot(self.L, y, out=out)
         try:
             r = self._fk([float(t)] + y[self.S].tolist())[0]
         except (ValueError, OverflowError, ZeroDivisionError):
-            return np.full(self.n, np.nan)
+            out.fill(np.nan)
+            return out
         out[self.rrows] += r
         return out
 
@@ -987,7 +989,7 @@ class _FastODE:
         except (ValueError, OverflowError, ZeroDivisionError):
             jv = np.full(self.prob._jrows.size - self._jc.size, np.nan)
             ftv = np.full(self.ftrows.size, np.nan)
-        self._jv = jv
+        self._njv = -jv
         ft = np.zeros(self.n)
         ft[self.ftrows] = ftv
         return ft
@@ -996,8 +998,8 @@ class _FastODE:
         """LU of fac·I − J; False if singular."""
         n = self.n
         buf = self._template.copy()
-        buf[self._pos_v] = -self._jv
-        buf[self.dpos] += fac
+        buf[self._pos_v] = self._njv
+        buf[self._diag] += fac
         if self.banded:
             lu, piv, info = self._trf(buf.reshape(n, self.ld).T, self.kl, self.ku, overwrite_ab=1)
         else:
@@ -1006,32 +1008,107 @@ class _FastODE:
         return info == 0
 
     def solve(self, b):
-        if self.banded:
-            return self._trs(self._lu, self.kl, self.ku, b, self._piv)[0]
-        return self._trs(self._lu, self._piv, b)[0]
+        """x with (fac·I − J)·x = b, overwriting ``b`` (a contiguous float vector) and returning it."""
+        if self.banded:     # positional (trans, n, ldab, ldb, overwrite_b): cheaper than keywords
+            x = self._trs(self._lu, self.kl, self.ku, b, self._piv, 0, self.n, self.ld, self.n, 1)[0]
+        else:
+            x = self._trs(self._lu, self._piv, b, overwrite_b=1)[0]
+        if x is not b:            # LAPACK wrote a copy (not expected for a contiguous float vector)
+            b[...] = x
+        return b
+
+
+def _rodas_coefficients():
+    """RODAS4's tables as arrays, for one small matrix product per stage combination.
+
+    ``a[i]``: the weights of K_0..K_{i-1} in stage i's argument;
+    ``CC7`` (6, 7) and ``D7`` (6, 7): stage i (1..3) adds ``(CC7[i]/h + h·D7[i]) @ K`` to
+    its right-hand side, K being (7, n) with the stages in rows 0..5 and ∂f/∂t in row 6 (the
+    weights of K_i..K_5 are zero); stages 4 and 5 add ``(CC7[i, :i]/h) @ K[:i]``;
+    ``d23`` (2, 5): the dense-output coefficients d2, d3 of K_0..K_4.
+    """
+    a = [np.array(r) for r in _RO_A]
+    CC7 = np.zeros((6, 7))
+    D7 = np.zeros((6, 7))
+    for i in range(1, 6):
+        CC7[i, :i] = _RO_CC[i]
+    D7[:4, 6] = _RO_D
+    return a, CC7, D7, np.array([_RO_D2, _RO_D3])
+
+
+class _SegmentStore:
+    """The accepted steps of :func:`_rodas` in arrays that grow by doubling.
+
+    ``Y`` holds the states at the step boundaries (row 0 the initial state), so step k runs
+    from ``Y[k]`` to ``Y[k + 1]``; ``D`` holds its dense-output vectors (d2, d3).
+    """
+
+    def __init__(self, y0, cap=256):
+        n = y0.size
+        cap = max(1, int(cap))
+        self.k = 0
+        self.T = np.empty(cap)
+        self.H = np.empty(cap)
+        self.Y = np.empty((cap + 1, n))
+        self.D = np.empty((cap, 2, n))
+        self.Y[0] = y0
+
+    def next_d(self):
+        """The (2, n) row for the next step's (d2, d3), doubling the arrays when full."""
+        k = self.k
+        if k == self.T.size:
+            for name in ("T", "H", "Y", "D"):
+                old = getattr(self, name)
+                new = np.empty((old.shape[0] + k,) + old.shape[1:])
+                new[:old.shape[0]] = old
+                setattr(self, name, new)
+        return self.D[k]
+
+    def push(self, t, h, ynew):
+        """Record step k = (t, h, Y[k] -> ynew), after its ``next_d()`` row is filled."""
+        k = self.k
+        self.T[k] = t
+        self.H[k] = h
+        self.Y[k + 1] = ynew
+        self.k = k + 1
+
+    def segments(self):
+        """(t_old, h, y_old, y_new, d2, d3), one row per accepted step."""
+        k = self.k
+        return self.T[:k], self.H[:k], self.Y[:k], self.Y[1:k + 1], self.D[:k, 0], self.D[:k, 1]
 
 
 def _rodas(ode: _FastODE, y0, t_end, rtol, atol, max_step, progress=None, wall0=None):
     """Integrate with RODAS4 on [0, t_end]; returns (steps, failure, t_last, y_last, segments).
 
-    ``segments``: per accepted step (t_old, h, y_old, y_new, d2, d3) for the continuous
-    extension y(t_old + s·h) = y_old·(1−s) + s·(y_new + (1−s)·(d2 + s·d3)).
+    ``segments``: arrays with one row per accepted step (t_old, h, y_old, y_new, d2, d3) for
+    the continuous extension y(t_old + s·h) = y_old·(1−s) + s·(y_new + (1−s)·(d2 + s·d3)).
     Step control as rodas.f: error = RMS of the embedded difference over
     atol + rtol·max(|y|, |y_new|), h_new = h/max(1/6, min(5, err^¼/0.9)), with
     Gustafsson's predictive controller; a non-finite stage rejects the step (h/5).
+
+    ``ode`` needs ``n``, ``f(t, y, out)``, ``jac(t, y)`` (-> ∂f/∂t), ``factor(fac)`` and an
+    in-place ``solve(b)`` (see :class:`_FastODE`).  Each stage is evaluated into its row of
+    ``K`` with preallocated work vectors.
     """
     n = ode.n
-    y = np.asarray(y0, float).copy()
+    y = np.array(y0, float)
+    atol = np.ascontiguousarray(atol, float)
+    rtol = np.array(float(rtol))          # 0-d: an array operand is cheaper than a Python float
     t = 0.0
-    C, D, A, CC = _RO_C, _RO_D, _RO_A, _RO_CC
-    a = [np.array(r) for r in A]
-    cc = [np.array(r) for r in CC]
-    d2, d3 = np.array(_RO_D2), np.array(_RO_D3)
+    C, D = _RO_C, _RO_D
+    a, CC7, D7, d23 = _rodas_coefficients()
+    CI = np.empty((6, 7))
     hmax = min(max_step, t_end)
     h = min(1e-5, hmax)
-    K = np.zeros((7, n))
-    d23 = np.array([_RO_D2, _RO_D3])
-    segs_t, segs_h, segs_y0, segs_y1, segs_d2, segs_d3 = [], [], [], [], [], []
+    K = np.zeros((7, n))                  # stages 0..5, ∂f/∂t in row 6
+    Kst = K[:6]
+    K0, K4, K5 = K[0], K[4], K[5]
+    ya = np.empty(n)                      # a stage's argument
+    tmp = np.empty(n)
+    absy, absn = np.abs(y), np.empty(n)   # |y| and |y_new|
+    sk = np.empty(n)
+    store = _SegmentStore(y)
     steps = 0
     failure = None
     reject = False
@@ -1055,21 +1132,35 @@ def _rodas(ode: _FastODE, y0, t_end, rtol, atol, max_step, progress=None, wall0=
             continue
         ih = 1.0 / h
         K[6] = ft
-        K[0] = ode.solve(f0 + (h * D[0]) * ft)
+        np.multiply(CC7, ih, out=CI)
+        CI += h * D7
+        np.multiply(ft, h * D[0], out=K0)
+        K0 += f0
+        ode.solve(K0)
         for i in (1, 2, 3):
-            ci = np.zeros(7)
-            ci[:i] = ih * cc[i]
-            ci[6] = h * D[i]
-            K[i] = ode.solve(ode.f(t + C[i] * h, y + a[i] @ K[:i]) + ci @ K)
-        y5 = y + a[4] @ K[:4]
-        K[4] = ode.solve(ode.f(t + h, y5) + (ih * cc[4]) @ K[:4])
-        y6 = y5 + K[4]
-        K[5] = ode.solve(ode.f(t + h, y6) + (ih * cc[5]) @ K[:5])
-        ynew = y6 + K[5]
-        sk = atol + rtol * np.maximum(np.abs(y), np.abs(ynew))
-        e = K[5] / sk
-        err = math.sqrt(float(e @ e) / n)
+            np.dot(a[i], K[:i], out=ya)
+            ya += y
+            Ki = ode.f(t + C[i] * h, ya, out=K[i])
+            Ki += np.dot(CI[i], K, out=tmp)      # rows i..5 weigh 0 (and hold no NaN: see below)
+            ode.solve(Ki)
+        y56 = np.dot(a[4], K[:4], out=ya)
+        y56 += y                          # y5
+        ode.f(t + h, y56, out=K4)
+        K4 += np.dot(CI[4, :4], K[:4], out=tmp)
+        ode.solve(K4)
+        y56 += K4                         # y6 = y5 + K4
+        ode.f(t + h, y56, out=K5)
+        K5 += np.dot(CI[5, :5], K[:5], out=tmp)
+        ode.solve(K5)
+        ynew = y56 + K5
+        np.abs(ynew, out=absn)
+        np.maximum(absy, absn, out=sk)
+        sk *= rtol
+        sk += atol
+        np.divide(K5, sk, out=sk)
+        err = math.sqrt(float(sk @ sk) / n)
         if not math.isfinite(err):
+            Kst.fill(0.0)                 # no NaN left in rows that the retry weighs by 0 (0·NaN = NaN)
             h *= 0.2
             reject, last = True, False
             continue
@@ -1083,16 +1174,12 @@ def _rodas(ode: _FastODE, y0, t_end, rtol, atol, max_step, progress=None, wall0=
                 fac = max(fac, fg)
                 hnew = h / fac
             h_acc, err_acc = h, max(1e-2, err)
-            segs_t.append(t)
-            segs_h.append(h)
-            segs_y0.append(y)
-            segs_y1.append(ynew)
-            dd = d23 @ K[:5]
-            segs_d2.append(dd[0])
-            segs_d3.append(dd[1])
+            np.dot(d23, K[:5], out=store.next_d())
+            store.push(t, h, ynew)
             steps += 1
             t = t_end if last else t + h
             y = ynew
+            absy, absn = absn, absy
             if last:
                 break
             hnew = min(hnew, hmax)
@@ -1100,8 +1187,8 @@ def _rodas(ode: _FastODE, y0, t_end, rtol, atol, max_step, progress=None, wall0=
                 hnew = min(hnew, h)
             reject = False
             h = hnew
-            f0 = ode.f(t, y)
-            if not np.all(np.isfinite(f0)):
+            f0 = ode.f(t, y, out=f0)
+            if not math.isfinite(f0.sum()) and not np.isfinite(f0).all():
                 failure = (t, "the right-hand side became non-finite", y)
                 break
             ft = ode.jac(t, y)
@@ -1113,23 +1200,42 @@ def _rodas(ode: _FastODE, y0, t_end, rtol, atol, max_step, progress=None, wall0=
         else:
             reject, last = True, False
             h = hnew
-    segs = (np.array(segs_t), np.array(segs_h), segs_y0, segs_y1, segs_d2, segs_d3)
-    return steps, failure, t, y, segs
+    return steps, failure, t, y, store.segments()
 
 
-def _rodas_dense(segs, grid, n):
-    """The continuous extension of the accepted steps at the sample times ``grid`` (n, len(grid))."""
+def _rodas_dense(segs, grid, n, rows=None, out=None, block=512):
+    """The continuous extension of the accepted steps at the sample times ``grid``: (n, len(grid)).
+
+    Row r of the result is the integrator's state ``rows[r]`` (all states in order when
+    ``rows`` is None); written into ``out`` when given.  Evaluated in blocks of ``block``
+    samples, whose temporaries stay in cache.
+    """
     st, sh, Y0, Y1, D2, D3 = segs
-    if not st.size or not grid.size:
-        return np.zeros((n, grid.size))
+    Y0, Y1, D2, D3 = np.asarray(Y0), np.asarray(Y1), np.asarray(D2), np.asarray(D3)
+    ng = grid.size
+    if out is None:
+        out = np.empty((n, ng))
+    if not st.size or not ng:
+        out[...] = 0.0
+        return out
     ends = st + sh
     k = np.minimum(np.searchsorted(ends, grid - 1e-15 * np.maximum(1.0, np.abs(grid)), side="left"), st.size - 1)
-    s = np.clip((grid - st[k]) / sh[k], 0.0, 1.0)[:, None]
+    s = np.clip((grid - st[k]) / sh[k], 0.0, 1.0)
     s1 = 1.0 - s
-    y0, y1, c2, c3 = np.asarray(Y0)[k], np.asarray(Y1)[k], np.asarray(D2)[k], np.asarray(D3)[k]
-    out = y0 * s1 + s * (y1 + s1 * (c2 + s * c3))
-    # at a step's start the extension is exactly y_old
-    return out.T
+    for j0 in range(0, ng, block):
+        j1 = min(j0 + block, ng)
+        kb, sb, s1b = k[j0:j1], s[j0:j1, None], s1[j0:j1, None]
+        w = D3[kb]                 # y_old·(1−s) + s·(y_new + (1−s)·(d2 + s·d3)), in place
+        w *= sb
+        w += D2[kb]
+        w *= s1b
+        w += Y1[kb]
+        w *= sb
+        v = Y0[kb]
+        v *= s1b
+        v += w
+        out[:, j0:j1] = (v if rows is None else v[:, rows]).T
+    return out
 
 
 class _InnerFailure(Exception):
@@ -1558,7 +1664,7 @@ def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: st
         steps, fail, t_last, y_last, segs = _rodas(ode, yp0, t_end, sc.rtol, atol_v[ode.perm], sc.max_step,
                                                    progress=progress, wall0=wall0)
         j1 = int(np.searchsorted(grid, t_last + 1e-12 * max(1.0, t_last), side="right"))
-        Ys[:, :j1] = _rodas_dense(segs, grid[:j1], n)[ode.iperm]
+        _rodas_dense(segs, grid[:j1], n, rows=ode.iperm, out=Ys[:, :j1])
         filled = j1
         if fail is not None:
             failure = (fail[0], fail[1], np.asarray(fail[2])[ode.iperm])
