@@ -5,8 +5,8 @@ hpsnet or of the component library), as the baseline the generated code is timed
 against in ``hpsnet bench`` and as an independent check of the generated equations
 (tests/test_bench_time.py):
 
-* mechanics, eqs 3.1-3.12: steering wheel driven at θ_SW = ω·t (the ``rate_*``
-  scenarios' speed source), column K_C / torsion bar K_B / pinion mesh K_P with the
+* mechanics, eqs 3.1-3.12: steering wheel driven at the ``rate_*`` scenarios' speed
+  ω(t) = ω·min(t/t_ramp, 1) (θ_SW its integral), column K_C / torsion bar K_B / pinion mesh K_P with the
   rack at θ_r = x_R/N, tie rods K_TR on the steering arms l·θ_FW, tyre twist K_TT, C_TT
   to the contact patch, tyre lateral K_TL and suspension K_S at the hubs, housing
   mount K_V to the body; friction as tanh (β = 1000): column T_FR-C (eq 3.2), kingpin
@@ -55,7 +55,7 @@ def _segments(states, name):
     return n
 
 
-def make_rhs(param_names, state_names, p, omega=3.0, beta_ground=1000.0):
+def make_rhs(param_names, state_names, p, omega=3.0, beta_ground=1000.0, t_ramp=0.1):
     """``rhs(t, y) -> ẏ`` at the parameter vector ``p`` (in ``param_names`` order), states in ``state_names`` order."""
     P = {k: float(v) for k, v in zip(param_names, p)}
     P.update({k: v for k, v in VALVE_DEFAULTS.items() if k not in P})
@@ -144,6 +144,7 @@ def make_rhs(param_names, state_names, p, omega=3.0, beta_ground=1000.0):
 
     def rhs(t, y):
         f = np.empty(n)
+        th_sw = omega * (t - 0.5 * t_ramp) if t >= t_ramp else 0.5 * omega * t * t / t_ramp
         (thC, thP, xH, xR, thL, thR, cpL, cpR, hL, hR, xV) = y[iu_a].tolist()
         (wC, wP, vH, vR, wL, wR, vcL, vcR, vhL, vhR, vV) = y[iw_a].tolist()
         pP, pA, pB, pCA, pCB = y[iP], y[iA], y[iB], y[iCA], y[iCB]
@@ -153,7 +154,7 @@ def make_rhs(param_names, state_names, p, omega=3.0, beta_ground=1000.0):
         TtL, TtR = KTT * (thL - cpL) + CTT * (wL - vcL), KTT * (thR - cpR) + CTT * (wR - vcR)
         FtrL, FtrR = KTR * (xR - l * thL), KTR * (xR - l * thR)
         acc = (
-            (KC * (omega * t - thC) - KB * (thC - thP) - TC * tanh(bC * wC)) / JC,
+            (KC * (th_sw - thC) - KB * (thC - thP) - TC * tanh(bC * wC)) / JC,
             (KB * (thC - thP) - Fmesh) / JP,
             (-KV * (xH - xV) - Fb + Ffr) / mH,
             (Fmesh / N - FtrL - FtrR + Fb - Ffr) / mR,
