@@ -61,11 +61,11 @@ machine).  The exact Jacobian (constant entries once, ≈ 20 varying ones per st
 reverse-Cuthill-McKee order of the Jacobian pattern (half-bandwidths 10 for 105
 states).  Dense output is evaluated once at the end for the whole sample grid.
 Measured (hps_typical ``rate_3``, 2 s, 2-core machine): what limits the step is the
-phase accuracy of the self-excited valve/rack oscillation (≈ 110-180 Hz, some 300
-cycles in 2 s: its phase error accumulates) -- the error estimate is dominated by the
-housing, rack, pinion and column velocities, not by the kHz pipe modes (L-stability
-damps them) nor by the ripple.  rtol 1e-5 (default): 12.8k steps, ≈ 5 s, within
-3.3e-3 of the signal range of an rtol-1e-8 Radau reference (3e-5: 1.1 %, 1e-4: 4.5 %).
+phase accuracy of the model's own lightly damped oscillations, not the kHz pipe modes
+(L-stability damps them) nor the ripple.  With a speed STEP the undamped 137 Hz column
+mode rang at ±3 rad/s for the whole run (99 % of the error estimate; 12.8k steps, ≈ 5 s);
+with the scenarios' 0.1 s speed ramp it is not excited: 4.1k steps, ≈ 1.3 s at the
+default rtol 1e-5 (≈ 300 µs per step).
 The scipy solvers stay selectable (``method``): ``Radau`` with the sparse analytic
 Jacobian (the former default: ≈ 49 s for the same run), ``BDF``, ``LSODA``.
 Output is sampled on a uniform grid (``sample_rate``, default 20 kHz).
