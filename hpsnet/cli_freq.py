@@ -76,9 +76,9 @@ def cmd_roots(args) -> int:
 
 
 def _map(prov, rect, roots, path, title=""):
-    from .plots import _plt, save
+    from .plots import pyplot, save
 
-    plt = _plt()
+    plt = pyplot()
     re0, re1, im0, im1 = rect
     nx_, ny = 160, 400
     xs = np.linspace(re0, re1, nx_)
@@ -146,9 +146,9 @@ def cmd_shape(args) -> int:
 
 
 def _plot_shape(out, path, title):
-    from .plots import _plt, save
+    from .plots import pyplot, save
 
-    plt = _plt()
+    plt = pyplot()
     if "mechanical" not in out:
         raise ModelError("no mechanical DOFs to draw")
     names = list(out["mechanical"])

@@ -329,9 +329,9 @@ def cmd_sweep_scenario(args) -> int:
 
 
 def _plot_sweep(rows, peak, path, title=""):
-    from .plots import _plt, save
+    from .plots import pyplot, save
 
-    plt = _plt()
+    plt = pyplot()
     ok = sorted((r for r in rows if r["amplitude"] is not None), key=lambda r: r["ripple_rad_s"])
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.plot([r["ripple_rad_s"] for r in ok], [r["amplitude"] for r in ok], "o-", lw=1.2)
@@ -389,9 +389,9 @@ def cmd_valve(args) -> int:
 def _plot_valve(res, path):
     import numpy as np
 
-    from .plots import _plt, save
+    from .plots import pyplot, save
 
-    plt = _plt()
+    plt = pyplot()
     bc = res["boost_curve"]
     n = 2 if bc is not None and bc.get("cylinder_pressure") is not None else 1
     fig, axes = plt.subplots(1, n, figsize=(5.5 * n, 4), squeeze=False)
@@ -520,9 +520,9 @@ def cmd_stability(args) -> int:
 
 
 def _plot_stability(res, path):
-    from .plots import _plt, save
+    from .plots import pyplot, save
 
-    plt = _plt()
+    plt = pyplot()
     pts = [r for r in res["points"] if r["max_re"] is not None]
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
     a1.plot([r["twist_deg"] for r in pts], [r["max_re"] for r in pts], "o-", ms=3)

@@ -7,7 +7,7 @@ from .errors import ModelError
 from .report import atomic_write
 
 
-def _plt():
+def pyplot():
     try:
         import matplotlib
 
@@ -27,7 +27,7 @@ def save(fig, path: str) -> None:
 
 def mode_shapes(modes, path: str, title: str = "") -> None:
     """One panel per mode: the unit-max mode shape as vertical lines on the DOFs (thesis Figs 4.1–4.11)."""
-    plt = _plt()
+    plt = pyplot()
     import numpy as np
 
     n = len(modes.omega2)
