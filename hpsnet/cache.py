@@ -1,8 +1,10 @@
 """A small on-disk cache of derived results, keyed by model text and code version.
 
-A derivation (symbolic assembly, code generation) is stored under
-``sha256(model file text) + sha256(source of hpsnet and the component
-libraries)``, so editing either re-derives, and nothing else does.  Entries are
+A derivation (symbolic assembly, code generation) is stored under the model's
+content digest (the file and the files it extends, plus a variant's or a
+reduction's changes) and ``sha256(source of hpsnet and of the component
+libraries the model uses)``, so editing either re-derives, and nothing else does.
+:func:`cached` is the one get-or-build-and-put sequence every derivation uses.  Entries are
 pickles written atomically (temporary file + rename).  Location:
 ``$HPSNET_CACHE_DIR``, else ``$XDG_CACHE_HOME/hpsnet``, else ``~/.cache/hpsnet``;
 ``HPSNET_NO_CACHE=1`` disables it.
@@ -47,7 +49,33 @@ def code_version(libraries: tuple[str, ...] = ("components",)) -> str:
 
 
 def key(model_text: bytes, libraries: tuple[str, ...] = ("components",)) -> str:
-    return hashlib.sha256(model_text).hexdigest()[:24] + "-" + code_version(libraries)
+    return key_for_digest(hashlib.sha256(model_text).hexdigest(), libraries)
+
+
+def key_for_digest(digest: str, libraries: tuple[str, ...] = ("components",)) -> str:
+    """The cache key of a model's content digest (hex) under the current code."""
+    return digest[:24] + "-" + code_version(tuple(libraries))
+
+
+def lookup(model, name: str):
+    """The stored derivation ``name`` of ``model``, or ``None``."""
+    return get(key_for_digest(model.digest, model.libraries), name)
+
+
+def cached(model, name: str, build, *, use_cache: bool = True):
+    """``build()``'s result for ``model``, through the cache: keyed on the model's content digest
+    (the file, the files it extends, a variant's or reduction's changes) and the source of hpsnet
+    and of every component library the model uses.  ``name`` tells the derivations of one model
+    apart.  A hit is returned as it was stored; the caller sets run-time fields (the file name)."""
+    k = key_for_digest(model.digest, model.libraries)
+    if use_cache:
+        hit = get(k, name)
+        if hit is not None:
+            return hit
+    obj = build()
+    if use_cache:
+        put(k, name, obj)
+    return obj
 
 
 def get(k: str, name: str):

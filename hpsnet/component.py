@@ -115,9 +115,11 @@ class Component:
     #: one-line summary used by ``hpsnet components`` and error messages
     summary: ClassVar[str] = ""
 
-    def __init__(self, name: str, values: dict[str, Any]):
+    def __init__(self, name: str, values):
         self.name = name
-        self.values = dict(values)  # parameter name -> SI float / symbol / expression text
+        #: parameter name -> SI value (``None`` for an expression), options included: a read-only
+        #: view of the model's single value store (:class:`hpsnet.model.ComponentValues`)
+        self.values = values
         for oname, opt in self.options.items():
             setattr(self, oname, self.values.get(oname, opt.default))
 
@@ -222,13 +224,13 @@ class Equations:
 
     def cosh_sqrt(self, z):
         """cosh(√z), entire in z."""
-        from .frequency import special
+        from .special import special
 
         return special()[0](z)
 
     def sinhc_sqrt(self, z):
         """sinh(√z)/√z, entire in z (= 1 at z = 0)."""
-        from .frequency import special
+        from .special import special
 
         return special()[1](z)
 

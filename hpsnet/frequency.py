@@ -33,90 +33,12 @@ rest): the thesis's G(s) problem (Table 5.1).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 
 from . import cache
 from .codegen import GeneratedFunctions
 from .errors import ModelError
-
-
-# --------------------------------------------------------------------------- special functions
-@lru_cache(maxsize=1)
-def special():
-    """(cosh_sqrt, sinhc_sqrt, dsinhc_sqrt): sympy functions of z, entire, with numpy printing.
-
-    cosh_sqrt(z) = cosh √z, sinhc_sqrt(z) = sinh √z / √z, dsinhc_sqrt(z) = d/dz sinhc_sqrt
-    = (cosh √z − sinhc √z)/(2z) (series for |z| < 1/2).  All are even in √z, so
-    the branch of the root does not matter.
-    """
-    import sympy as sp
-
-    def _sq(printer, z):
-        return f"numpy.emath.sqrt({printer._print(z)})"
-
-    class cosh_sqrt(sp.Function):
-        nargs = 1
-
-        def fdiff(self, argindex=1):
-            return sinhc_sqrt(self.args[0]) / 2
-
-        def _eval_evalf(self, prec):
-            if not self.args[0].is_number:
-                return None
-            return sp.cosh(sp.sqrt(self.args[0]))._eval_evalf(prec)
-
-        def _numpycode(self, printer):
-            return f"numpy.cosh({_sq(printer, self.args[0])})"
-
-    class sinhc_sqrt(sp.Function):
-        nargs = 1
-
-        def fdiff(self, argindex=1):
-            return dsinhc_sqrt(self.args[0])
-
-        def _eval_evalf(self, prec):
-            z = self.args[0]
-            if not z.is_number:
-                return None
-            if z == 0:
-                return sp.Float(1, prec)
-            return (sp.sinh(sp.sqrt(z)) / sp.sqrt(z))._eval_evalf(prec)
-
-        def _numpycode(self, printer):
-            return f"numpy.sinc(1j*{_sq(printer, self.args[0])}/numpy.pi)"
-
-    class dsinhc_sqrt(sp.Function):
-        nargs = 1
-
-        def fdiff(self, argindex=1):
-            z = self.args[0]
-            return (sinhc_sqrt(z) / 2 - 3 * dsinhc_sqrt(z)) / (2 * z)
-
-        def _eval_evalf(self, prec):
-            z = self.args[0]
-            if not z.is_number:
-                return None
-            if z == 0:
-                return sp.Rational(1, 6)._eval_evalf(prec)
-            return ((sp.cosh(sp.sqrt(z)) - sp.sinh(sp.sqrt(z)) / sp.sqrt(z)) / (2 * z))._eval_evalf(prec)
-
-        def _numpycode(self, printer):
-            z = printer._print(self.args[0])
-            # series: sum_m z^m (m+1)/(2m+3)!, m = 0..10 (|z| < 1/2: error < 1e-22)
-            import math
-
-            coef = [(m + 1) / math.factorial(2 * m + 3) for m in range(11)]
-            horner = repr(coef[-1])
-            for c in reversed(coef[:-1]):
-                horner = f"({repr(c)} + _z*{horner})"
-            return (f"(lambda _z: numpy.where(numpy.abs(_z) < 0.5, {horner}, "
-                    f"(numpy.cosh(numpy.emath.sqrt(_z)) - numpy.sinc(1j*numpy.emath.sqrt(_z)/numpy.pi))"
-                    f"/(2*numpy.where(numpy.abs(_z) < 0.5, 1.0, _z))))(numpy.asarray({z}, dtype=complex))")
-
-    return cosh_sqrt, sinhc_sqrt, dsinhc_sqrt
 
 
 # --------------------------------------------------------------------------- symbolic assembly
@@ -154,7 +76,8 @@ def assemble_network(model, col, prob, subsystem="coupled", exclude=(), eliminat
 
     # ---- the mechanical side: DOFs and the projection x_node = Tm·U
     if subsystem == "coupled" and mech:
-        from .mechanics import assemble, jacobian
+        from .mechanics import assemble
+        from .symbolic import jacobian
 
         sysm = assemble(model)
         U = list(sysm.u)
@@ -274,7 +197,7 @@ def assemble_network(model, col, prob, subsystem="coupled", exclude=(), eliminat
     labels += [f"node {n}" for n in hyd] + residual_names
     if len(rows_expr) != len(unknowns):
         raise model.error(f"the small-signal network has {len(rows_expr)} equations for {len(unknowns)} unknowns")
-    from .mechanics import jacobian
+    from .symbolic import jacobian
 
     T = jacobian(rows_expr, unknowns)
     if Tm is not None:
@@ -339,6 +262,15 @@ class CompiledNetwork(GeneratedFunctions):
     row_scale: np.ndarray | None = None
     col_scale: np.ndarray | None = None
     _fns: dict = field(default_factory=dict, repr=False, compare=False)
+    #: how :func:`compile_network` assembled it (``exclude``, ``eliminate``): ∂T/∂q ("netdTq") is derived on
+    #: first use of :meth:`dT_dp` (plain roots never need it), from the model :func:`network` attaches
+    derivation: dict = field(default_factory=dict)
+    _model: object = field(default=None, repr=False, compare=False)   # run-time only: not pickled
+
+    def __getstate__(self):
+        d = super().__getstate__()
+        d["_model"] = None
+        return d
 
     # -- operating point ---------------------------------------------------------------
     def _opvec(self):
@@ -399,9 +331,37 @@ class CompiledNetwork(GeneratedFunctions):
         s = np.atleast_1d(np.asarray(s, dtype=complex))
         return self._scale(self._fn("netdT")(self._args(), s)[0])
 
+    def _derive_dTq(self) -> None:
+        """Generate ∂T/∂q (q: the parameters and the operating-point quantities) now, from the model
+        (the assembly is repeated: the symbolic T is not stored), and store the network again in the
+        cache with it, so that it is derived once per model and code version."""
+        model = self._model
+        if model is None:
+            raise ModelError("∂T/∂p of this network is derived on first use and needs its model: build it with "
+                             "hpsnet.frequency.network (or compile_network(..., derivatives=True))", file=self.file)
+        from .operating import collect, steady_problem
+
+        col = collect(model)
+        prob = steady_problem(model, col, check=False)
+        ns = assemble_network(model, col, prob, self.subsystem, exclude=tuple(self.derivation.get("exclude", ())),
+                              eliminate=self.derivation.get("eliminate", True))
+        if [u.name for u in ns.unknowns] != self.unknowns or [p.name for p in ns.params] != self.names \
+                or [o.name for o in ns.op_syms] != self.op_names:     # pragma: no cover - the assembly is deterministic
+            raise ModelError("the network's re-assembly differs from the stored one: clear the cache", file=self.file)
+        self.sources = {**self.sources, "netdTq": _dTq_source(ns)}
+        key = self.derivation.get("cache")
+        if key is not None:
+            import copy
+
+            stored = copy.copy(self)          # as network() stores it: without the run-time operating point
+            stored.op, stored.inputs, stored.row_scale, stored.col_scale = None, {}, None, None
+            cache.put(key[0], key[1], stored)
+
     def dT_dp(self, s):
         """Total derivative of T w.r.t. the model parameters (k, n_params, n, n), operating point following."""
         s = np.atleast_1d(np.asarray(s, dtype=complex))
+        if "netdTq" not in self.sources:
+            self._derive_dTq()
         D = self._fn("netdTq")(self._args(), s)[0]          # (k, n_params + n_op, n, n)
         npar = len(self.names)
         out = D[:, :npar].copy()
@@ -433,12 +393,28 @@ class CompiledNetwork(GeneratedFunctions):
         self.row_scale, self.col_scale = r, c
 
 
-def compile_network(model, subsystem="coupled", steady=None, exclude=(), eliminate=True) -> CompiledNetwork:
-    """Derive and compile T(s) (and the steady-state solver, unless ``steady`` is given)."""
+def _dTq_source(ns) -> str:
+    """The generated ``netdTq``: ∂T/∂q for q the parameters and the operating-point quantities."""
+    from .codegen import generate
+    from .symbolic import param_derivatives
+
+    allq = ns.params + ns.op_syms
+    dTq = param_derivatives(ns.T, allq) if allq else []
+    if dTq:
+        return generate("netdTq", allq, [dTq], extra_args=(ns.s,), complex_out=True, vectorised="s")
+    n = ns.T.shape[0]
+    return f"def netdTq(p, _a0):\n    import numpy\n    return (numpy.zeros((len(numpy.atleast_1d(_a0)), 0, {n}, {n}), dtype=complex),)\n"
+
+
+def compile_network(model, subsystem="coupled", steady=None, exclude=(), eliminate=True,
+                    derivatives=False) -> CompiledNetwork:
+    """Derive and compile T(s) (and the steady-state solver, unless ``steady`` is given).
+
+    ``derivatives``: generate ∂T/∂q now; by default :meth:`CompiledNetwork.dT_dp` derives it on first
+    use (roots need only T and ∂T/∂s; sensitivities, shapes and sweeps ask for it)."""
     import sympy as sp
 
     from .codegen import generate
-    from .mechanics import param_derivatives
     from .operating import collect, compile_steady, steady_problem
 
     col = collect(model)
@@ -454,56 +430,52 @@ def compile_network(model, subsystem="coupled", steady=None, exclude=(), elimina
         cs = None          # every component is linear in its small-signal form: no operating point needed
     allq = ns.params + ns.op_syms
     dTds = ns.T.diff(ns.s)
-    dTq = param_derivatives(ns.T, allq) if allq else []
     src = {
         "netT": generate("netT", allq, [ns.T], extra_args=(ns.s,), complex_out=True, vectorised="s"),
         "netdT": generate("netdT", allq, [dTds], extra_args=(ns.s,), complex_out=True, vectorised="s"),
     }
-    n = ns.T.shape[0]
-    if dTq:
-        src["netdTq"] = generate("netdTq", allq, [dTq], extra_args=(ns.s,), complex_out=True, vectorised="s")
-    else:
-        src["netdTq"] = f"def netdTq(p, _a0):\n    import numpy\n    return (numpy.zeros((len(numpy.atleast_1d(_a0)), 0, {n}, {n}), dtype=complex),)\n"
+    if derivatives:
+        src["netdTq"] = _dTq_source(ns)
     del sp
     return CompiledNetwork(
         file=model.file, subsystem=subsystem,
         unknowns=[u.name for u in ns.unknowns], kinds=list(ns.kinds), rows=list(ns.rows),
         names=[p.name for p in ns.params], values=np.array([model.symbols[p.name] for p in ns.params], float),
         op_names=[o.name for o in ns.op_syms], sources=src, steady=cs,
+        derivation={"exclude": tuple(exclude), "eliminate": bool(eliminate)}, _model=model,
     )
 
 
-def network(path, subsystem: str = "coupled", twist: float | None = None, *, use_cache: bool = True,
-            reduction: str | None = None, **inputs) -> CompiledNetwork:
+def network(path, subsystem: str = "coupled", inputs: dict | None = None, *, use_cache: bool = True,
+            reduction: str | None = None) -> CompiledNetwork:
     """The compiled small-signal network matrix of a model file (cached), at an operating point.
 
     ``subsystem``: ``"coupled"`` (mechanical DOFs + hydraulics) or ``"hydraulic"``
-    (mechanical DOFs held fixed; the thesis's G(s)).  ``twist`` (and other
-    operating inputs declared by components) fixes the operating point.
+    (mechanical DOFs held fixed; the thesis's G(s)).  ``inputs``: ``{name: SI value}`` of the
+    operating inputs components declare (:mod:`hpsnet.inputs`), which fix the operating point.
     ``reduction``: analyse the model as reduced by ``[analysis.reductions.NAME]``
     (:func:`hpsnet.model.reduced`), operating point included.
     """
-    from .model import load, reduced
+    from .model import as_model, reduced
 
+    model = as_model(path)
     if subsystem not in ("coupled", "hydraulic"):
-        raise ModelError(f"unknown subsystem {subsystem!r}; use 'coupled' or 'hydraulic'", file=str(path))
-    from .model import source_bytes
+        raise ModelError(f"unknown subsystem {subsystem!r}; use 'coupled' or 'hydraulic'", file=model.file)
+    if reduction:
+        model = reduced(model, reduction)
+    other_name = f"network-{'hydraulic' if subsystem == 'coupled' else 'coupled'}"
 
-    k = cache.key(source_bytes(path))
-    tag = f"-{reduction}" if reduction else ""
-    cn = cache.get(k, f"network-{subsystem}{tag}") if use_cache else None
-    if cn is None:
-        model = load(path)
-        if reduction:
-            model = reduced(model, reduction)
-        other = cache.get(k, f"network-{'hydraulic' if subsystem == 'coupled' else 'coupled'}{tag}") if use_cache else None
-        cn = compile_network(model, subsystem, steady=other.steady if other is not None else None)
-        if use_cache:
-            cache.put(k, f"network-{subsystem}{tag}", cn)
-    cn.file = str(path)
-    if twist is not None:
-        inputs["twist"] = twist
-    cn.inputs = {k2: v for k2, v in inputs.items() if v is not None}
+    def build():
+        other = cache.lookup(model, other_name) if use_cache else None
+        return compile_network(model, subsystem, steady=other.steady if other is not None else None)
+
+    cn = cache.cached(model, f"network-{subsystem}", build, use_cache=use_cache)
+    cn._model = model               # for ∂T/∂q, derived on first use (and stored again under this name)
+    cn.derivation = {**cn.derivation, "cache": (cache.key_for_digest(model.digest, model.libraries), f"network-{subsystem}")
+                     if use_cache else None}
+    cn.file = model.file
+    cn.values = np.array([model.symbols[n] for n in cn.names], float)
+    cn.inputs = {k2: v for k2, v in (inputs or {}).items() if v is not None}
     cn.set_operating_point()
     cn.equilibrate()
     return cn

@@ -42,7 +42,7 @@ def available(libraries: tuple[str, ...] = DEFAULT_LIBRARIES) -> tuple[str, ...]
 
 def resolve(type_name: str, libraries: tuple[str, ...] = DEFAULT_LIBRARIES) -> type[Component]:
     """The component class for ``type_name``; a ModelError with suggestions if unknown."""
-    if isinstance(type_name, str) and type_name.count(".") == 1:
+    if isinstance(type_name, str) and type_name.count(".") == 1 and not type_name.startswith("_"):
         mod_name, cls_name = type_name.split(".")
         for package in libraries:
             try:

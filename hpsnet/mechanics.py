@@ -30,7 +30,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .errors import ModelError
+from .flatten import flatten
 from .model import Model
+from .symbolic import jacobian, param_derivatives  # noqa: F401  (re-exported until the callers move)
 
 
 @dataclass
@@ -85,34 +87,6 @@ def _parse_expression(text: str, allowed: dict[str, Any], where: str):
     return expr
 
 
-def jacobian(vec, syms):
-    """Sparse Jacobian: differentiate each entry only by the symbols it contains."""
-    import sympy as sp
-
-    index = {s: j for j, s in enumerate(syms)}
-    J = sp.zeros(len(vec), len(syms))
-    for i, e in enumerate(vec):
-        for s in e.free_symbols:
-            j = index.get(s)
-            if j is not None:
-                J[i, j] = sp.diff(e, s)
-    return J
-
-
-def param_derivatives(mat, params):
-    """[∂mat/∂p for p in params], differentiating only non-zero entries by their own symbols."""
-    import sympy as sp
-
-    out = [sp.zeros(*mat.shape) for _ in params]
-    index = {p: j for j, p in enumerate(params)}
-    for (i, k), e in mat.todok().items():
-        for s in e.free_symbols:
-            j = index.get(s)
-            if j is not None:
-                out[j][i, k] = sp.diff(e, s)
-    return out
-
-
 def set_params(model: Model, comp, cname: str, psym: dict, allowed: dict) -> None:
     """Bind a component's parameters to sympy values for its ``equations``: a symbol (given in
     the file), a number (a default), or a parsed expression of t (sources)."""
@@ -128,7 +102,7 @@ def set_params(model: Model, comp, cname: str, psym: dict, allowed: dict) -> Non
         elif pv.symbol is not None:
             val = psym[pv.symbol]
         else:
-            val = sp.Float(pv.value) if pv.value != int(pv.value) else sp.Integer(int(pv.value))
+            val = sp.Float(pv.constant) if pv.constant != int(pv.constant) else sp.Integer(int(pv.constant))
         setattr(comp, pname, val)
 
 
@@ -151,27 +125,26 @@ def run_equations(model: Model, cname: str, psym: dict, allowed: dict, node_syms
 
 
 def collect(model: Model):
-    """Run every component's equations; return the raw node-space data."""
-    import sympy as sp
-
-
-    t = sp.Symbol("t")
-    psym = {name: sp.Symbol(name) for name in model.symbols}
-    allowed = dict(psym)
-    allowed["t"] = t
-    node_syms = {nid: (sp.Symbol(nid), sp.Symbol(nid + "'"), sp.Symbol(nid + "''")) for nid in model.nodes}
+    """The raw node-space data of the time-domain equations (from the flattening step):
+    ``(t, psym, node_syms, flows, constraints)`` with ``flows[node] = [(component, expr, linear)]``
+    and ``constraints = [(component, expr)]``."""
+    fl = flatten(model)
     flows: dict[str, list] = {nid: [] for nid in model.nodes}
     constraints: list[tuple[str, Any]] = []
-    for cname, comp in model.components.items():
-        eq = run_equations(model, cname, psym, allowed, node_syms, t)
-        for ft in eq.flows:
-            flows[ft.node].append((cname, sp.sympify(ft.expr), ft.linear))
-        for c in eq.constraints:
-            constraints.append((cname, sp.sympify(c)))
-    return t, psym, node_syms, flows, constraints
+    for cname, rec in fl.context("time").items():
+        for node, e, lin in rec.flows:
+            flows[node].append((cname, e, lin))
+        for c in rec.constraints:
+            constraints.append((cname, c))
+    return fl.t, fl.psym, fl.node_syms, flows, constraints
 
 
 def assemble(model: Model) -> MechanicalSystem:
+    """The mechanical system of ``model`` (derived once per model object)."""
+    return flatten(model).memo("mechanics", lambda: _assemble(model))
+
+
+def _assemble(model: Model) -> MechanicalSystem:
     import sympy as sp
 
     t, psym, node_syms, flows, constraints = collect(model)

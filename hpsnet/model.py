@@ -13,32 +13,62 @@ from __future__ import annotations
 import difflib
 import hashlib
 import re
-import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import library
+from . import cache, library
 from .component import Component
 from .errors import ModelError
 from .ports import PortKind
-from .units import to_si
+from .modelfile import read_text, resolve_extends
+from .names import suggest
+from .units import to_si, unit_quantity
 
 IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+IDENT_DOTTED = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*$")
 
 
-@dataclass
+@dataclass(frozen=True)
 class ParamValue:
-    """A component parameter after loading.
+    """How a component parameter is bound after loading -- never its value twice.
 
-    ``symbol``: the name of the symbol it is (``"K_B"`` or ``"torsion_bar.k"``),
-    or ``None`` for a default constant; ``value``: SI magnitude; ``expr``: the
-    text of an expression of t (sources), else ``None``.
+    ``symbol``: the name of the model symbol it is (``"K_B"``, ``"torsion_bar.k"``,
+    ``"fluid.density"``), whose SI value lives only in ``Model.symbols``;
+    ``constant``: the SI value of a default the file does not give (not a symbol);
+    ``expr``: the text of an expression of t (sources).  Exactly one is set.
     """
 
     symbol: str | None
-    value: float | None
+    constant: float | None = None
     expr: str | None = None
+
+
+class ComponentValues(Mapping):
+    """A component's parameter values and options, read through the model's single store.
+
+    ``comp.values["k"]`` is ``Model.symbols[symbol]`` for a given parameter, the default for
+    an omitted one, ``None`` for an expression; options are held here (they are no symbols).
+    """
+
+    def __init__(self, symbols: dict, params: dict, options: dict):
+        self._symbols, self._params, self._options = symbols, params, options
+
+    def __getitem__(self, key):
+        if key in self._options:
+            return self._options[key]
+        pv = self._params[key]
+        if pv.symbol is not None:
+            return self._symbols[pv.symbol]
+        return pv.constant
+
+    def __iter__(self):
+        yield from self._params
+        yield from (k for k in self._options if k not in self._params)
+
+    def __len__(self):
+        return len(self._params) + len([k for k in self._options if k not in self._params])
 
 
 @dataclass
@@ -59,6 +89,8 @@ class Model:
     libraries: tuple[str, ...] = library.DEFAULT_LIBRARIES
     scenarios: dict[str, Any] = field(default_factory=dict)
     fluid: dict[str, Any] = field(default_factory=dict)
+    #: the flattened equations (:func:`hpsnet.flatten.flatten`), built on first use
+    _flat: Any = field(default=None, repr=False, compare=False)
 
     @property
     def graph(self):
@@ -81,73 +113,91 @@ class Model:
     def error(self, message: str, where: str | None = None) -> ModelError:
         return ModelError(message, file=self.file, where=where)
 
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state.pop("_flat", None)         # derived symbols are rebuilt, never pickled with the model
+        return state
+
     def with_values(self, values: dict[str, float]) -> "Model":
-        """A shallow copy whose parameter values are updated (same structure)."""
+        """The model with parameter values changed, by symbol name (``K_B``, ``torsion_bar.k``,
+        ``fluid.density``): :meth:`variant` with ``set = values``."""
+        return self.variant(set=values)
+
+    def variant(self, set: dict | None = None, replace: dict | None = None, *, origin: str = "variant") -> "Model":
+        """A new model: this one with parameter values set and components replaced, validated
+        exactly as the file is (the same loader, bounds and ``validate``).
+
+        ``set``: ``{name: value}`` with ``name`` a ``[parameters]`` name, ``component.param`` or
+        ``fluid.property``, and ``value`` a quantity string, a number (SI) or, for a source's
+        expression parameter, an expression of t.  ``replace``: ``{component: table}``, a component
+        table as in the file (``type`` and parameters; same ports).  ``origin`` names the request in
+        error messages (``"[scenarios.rate_3]"``).  The variant's digest (its cache key) is the
+        base's and the request's; a variant built once is unpickled on the next run.
+        """
         import copy
+        import json
 
-        m = copy.copy(self)
-        m.symbols = dict(self.symbols)
-        for k, v in values.items():
-            if k not in m.symbols:
-                raise self.error(f"unknown parameter {k!r}; parameters: {', '.join(m.symbols)}")
-            m.symbols[k] = float(v)
+        set, replace = dict(set or {}), dict(replace or {})
+        if not set and not replace:
+            return self
+        raw = copy.deepcopy(self.raw)
+        comps = raw.setdefault("components", {})
+        for cname, table in replace.items():
+            if cname not in comps:
+                raise self.error(f"replace: no component {cname!r} in the model{suggest(cname, comps)}", where=f"{origin} replace")
+            if not isinstance(table, dict) or "type" not in table:
+                raise self.error("a replacement is a component table with a 'type'", where=f"{origin} replace {cname!r}")
+            comps[cname] = dict(table)
+        expressions = []
+        for key, val in set.items():
+            where = f"{origin} set {key!r}"
+            if isinstance(val, bool) or not isinstance(val, (int, float, str)):
+                raise self.error(f"expected a quantity, a number (SI) or an expression of t, got {val!r}", where=where)
+            if "." not in key:
+                params = raw.get("parameters") or {}
+                if key not in params:
+                    raise self.error(f"unknown parameter {key!r}{suggest(key, params)}; give component.param or a model "
+                                     f"parameter ({', '.join(params) or 'the model has no [parameters]'})", where=where)
+                params[key] = val
+                continue
+            cname, _, pname = key.partition(".")
+            if cname == "fluid" and cname not in comps:
+                fluid = raw.get("fluid") or {}
+                if pname not in fluid:
+                    raise self.error(f"the [fluid] table has no {pname!r}{suggest(pname, fluid)}", where=where)
+                fluid[pname] = val
+                continue
+            if cname not in comps:
+                raise self.error(f"unknown component {cname!r}{suggest(cname, comps)}", where=where)
+            cls = library.resolve(comps[cname].get("type"), self.libraries)
+            spec = cls.parameters.get(pname)
+            if spec is None:
+                raise self.error(f"component {cname!r} ({cls.type_name()}) has no parameter {pname!r}{suggest(pname, cls.parameters)}; "
+                                 f"parameters: {', '.join(cls.parameters) or 'none'}", where=where)
+            comps[cname][pname] = val
+            if spec.expression:
+                expressions.append((key, repr(float(val)) if isinstance(val, (int, float)) else val))
+        spec_text = json.dumps({"set": set, "replace": replace}, sort_keys=True, default=str)
+        digest = hashlib.sha256(f"{self.digest}\0variant\0{spec_text}".encode()).hexdigest()
+        k = cache.key_for_digest(digest, self.libraries)
+        hit = cache.get(k, "model")
+        if isinstance(hit, Model):          # validated when it was built
+            hit.file = self.file
+            return hit
+        try:
+            m = _build(raw, self.file, digest)
+        except ModelError as exc:
+            hit = [k for k in set if _names_key(self, exc.where or "", k)]
+            where = f"{origin} set {hit[0]!r}" if len(hit) == 1 else origin
+            raise ModelError(exc.message, file=self.file, where=f"{where} ({exc.where})" if exc.where else where) from None
+        if expressions:
+            from .mechanics import _parse_expression
+
+            allowed = _expression_names(m)
+            for key, text in expressions:
+                _parse_expression(text, allowed, f"{origin} set {key!r}")
+        cache.put(k, "model", m)
         return m
-
-
-def _read_text(path: Path) -> str:
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise ModelError("no such model file", file=str(path)) from None
-    except OSError as exc:
-        raise ModelError(f"cannot read: {exc.strerror}", file=str(path)) from None
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ModelError("not a UTF-8 text file", file=str(path)) from None
-
-
-def _parse(text: str, fname: str) -> dict:
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelError(f"malformed TOML: {exc}", file=fname) from None
-
-
-def _merge(base: dict, child: dict) -> dict:
-    """Child tables override the base key by key (recursively); arrays and values replace."""
-    out = dict(base)
-    for k, v in child.items():
-        out[k] = _merge(base[k], v) if isinstance(v, dict) and isinstance(base.get(k), dict) else v
-    return out
-
-
-def _resolve(path: Path, text: str, seen=()) -> tuple[dict, list[str]]:
-    """(raw table with ``[model] extends`` resolved, texts of the file and its ancestors)."""
-    raw = _parse(text, str(path))
-    ext = (raw.get("model") or {}).get("extends") if isinstance(raw.get("model"), dict) else None
-    if ext is None:
-        return raw, [text]
-    if not isinstance(ext, str):
-        raise ModelError("[model] extends must be the path of the base model file", file=str(path))
-    base_path = (path.parent / ext).resolve()
-    if base_path in seen:
-        raise ModelError(f"[model] extends {ext!r} makes a cycle", file=str(path))
-    try:
-        base_raw, texts = _resolve(base_path, _read_text(base_path), seen + (path.resolve(),))
-    except ModelError as exc:
-        raise exc.located(file=str(path), where=f"[model] extends = {ext!r}")
-    merged = _merge(base_raw, raw)
-    merged["model"] = dict(merged.get("model", {}))
-    merged["model"].pop("extends", None)
-    return merged, texts + [text]
-
-
-def source_bytes(path) -> bytes:
-    """The bytes a derivation of ``path`` depends on: the file and every file it extends (cache key)."""
-    path = Path(path)
-    _, texts = _resolve(path, _read_text(path))
-    return "\n\0\n".join(texts).encode("utf-8")
 
 
 def load(path: str | Path, *, text: str | None = None) -> Model:
@@ -160,32 +210,53 @@ def load(path: str | Path, *, text: str | None = None) -> Model:
     path = Path(path)
     fname = str(path)
     if text is None:
-        text = _read_text(path)
-    raw, texts = _resolve(path, text)
+        text = read_text(path)
+    raw, texts = resolve_extends(path, text)
+    digest = hashlib.sha256("\n\0\n".join(texts).encode("utf-8")).hexdigest()
     try:
-        return _build(raw, fname, "\n\0\n".join(texts))
+        return _cached_build(raw, fname, digest, _libraries(raw))
     except ModelError as exc:
         raise exc.located(file=fname)
 
 
-def _suggest(name: str, options) -> str:
-    options = list(options)
-    close = difflib.get_close_matches(name, options, n=1)
-    if not close:  # case-only typos ('j' for 'J')
-        lower = {o.lower(): o for o in options}
-        close = [lower[c] for c in difflib.get_close_matches(name.lower(), list(lower), n=1)]
-    return f"; did you mean {close[0]!r}?" if close else ""
+def as_model(path_or_model) -> "Model":
+    """A loaded :class:`Model` as it is, or the model file at a path loaded."""
+    return path_or_model if isinstance(path_or_model, Model) else load(path_or_model)
 
 
-def _build(raw: dict, fname: str, text: str) -> Model:
+def _libraries(raw) -> tuple[str, ...]:
+    meta = raw.get("model", {})
+    libs = meta.get("libraries", ()) if isinstance(meta, dict) else ()
+    if not isinstance(libs, list) or not all(isinstance(x, str) and x for x in libs):
+        libs = ()            # _build reports a malformed list
+    return tuple(libs) + library.DEFAULT_LIBRARIES
+
+
+def _cached_build(raw: dict, fname: str, digest: str, libraries: tuple[str, ...]) -> "Model":
+    """``_build`` through the derivation cache: a model once validated is unpickled (no pint),
+    keyed on its content digest and the code of hpsnet and of every library it uses."""
+    k = cache.key_for_digest(digest, libraries)
+    hit = cache.get(k, "model")
+    if isinstance(hit, Model):
+        hit.file = fname
+        return hit
+    m = _build(raw, fname, digest)
+    cache.put(k, "model", m)
+    return m
+
+
+def _build(raw: dict, fname: str, digest: str) -> Model:
     known_sections = {"model", "parameters", "fluid", "components", "connections", "scenarios", "analysis"}
     for key in raw:
         if key not in known_sections:
-            raise ModelError(f"unknown section [{key}]{_suggest(key, known_sections)}; sections: {', '.join(sorted(known_sections))}")
+            raise ModelError(f"unknown section [{key}]{suggest(key, known_sections)}; sections: {', '.join(sorted(known_sections))}")
     meta = raw.get("model", {})
     if not isinstance(meta, dict):
         raise ModelError("[model] must be a table")
-    libraries = tuple(meta.get("libraries", ())) + library.DEFAULT_LIBRARIES
+    libs = meta.get("libraries", [])
+    if not isinstance(libs, list) or not all(isinstance(x, str) and IDENT_DOTTED.match(x) for x in libs):
+        raise ModelError("[model] libraries must be a list of importable package names, e.g. [\"mylib\"]", where="[model] libraries")
+    libraries = tuple(libs) + library.DEFAULT_LIBRARIES
 
     comps_raw = raw.get("components")
     if not isinstance(comps_raw, dict) or not comps_raw:
@@ -240,7 +311,7 @@ def _build(raw: dict, fname: str, text: str) -> Model:
             if k not in cls.parameters:
                 known = list(cls.parameters) + list(options)
                 plist = ", ".join(known) or "none"
-                raise ModelError(f"unknown parameter {k!r}{_suggest(k, known)}; parameters: {plist}", where=where)
+                raise ModelError(f"unknown parameter {k!r}{suggest(k, known)}; parameters: {plist}", where=where)
         pv: dict[str, ParamValue] = {}
         for pname, spec in cls.parameters.items():
             pwhere = f"{where}: parameter {pname!r}"
@@ -258,7 +329,7 @@ def _build(raw: dict, fname: str, text: str) -> Model:
                     raise ModelError(f"must not be negative, got {value:g} {spec.unit}", where=fwhere)
                 symbols[fsym] = value
                 symbol_units[fsym] = spec.unit
-                pv[pname] = ParamValue(fsym, value)
+                pv[pname] = ParamValue(fsym)
                 continue
             if pname not in given:
                 if spec.default is None and spec.fluid is not None:
@@ -270,9 +341,9 @@ def _build(raw: dict, fname: str, text: str) -> Model:
                 if spec.default is None:
                     raise ModelError(f"missing parameter {pname!r} ({spec.doc or 'no description'}, {spec.unit})", where=where)
                 if spec.expression:
-                    pv[pname] = ParamValue(None, None, str(spec.default))
+                    pv[pname] = ParamValue(None, expr=str(spec.default))
                 else:
-                    pv[pname] = ParamValue(None, float(spec.default))
+                    pv[pname] = ParamValue(None, constant=float(spec.default))
                 continue
             val = given[pname]
             if spec.expression:
@@ -280,22 +351,21 @@ def _build(raw: dict, fname: str, text: str) -> Model:
                     val = repr(float(val))
                 if not isinstance(val, str):
                     raise ModelError("expected an expression of t (a string) or a number", where=pwhere)
-                pv[pname] = ParamValue(None, None, val)
+                pv[pname] = ParamValue(None, expr=val)
                 continue
             if isinstance(val, str) and IDENT.match(val.strip()) and val.strip() in mparams_raw:
                 ref = val.strip()
                 prev = model_param_unit.get(ref)
                 value = to_si(mparams_raw[ref], spec.unit, what=f"{pwhere} = {ref!r} (from [parameters])")
                 if prev and prev[0] != spec.unit:
-                    from .units import _unit
-                    if _unit(prev[0]).dimensionality != _unit(spec.unit).dimensionality:
+                    if unit_quantity(prev[0]).dimensionality != unit_quantity(spec.unit).dimensionality:
                         raise ModelError(f"model parameter {ref!r} is used with unit {spec.unit!r} here and {prev[0]!r} by {prev[1]}", where=pwhere)
                 model_param_unit.setdefault(ref, (spec.unit, where))
                 symbols[ref] = value
                 symbol_units[ref] = spec.unit
                 sym = ref
             elif isinstance(val, str) and IDENT.match(val.strip()) and not _looks_like_unit(val.strip()):
-                raise ModelError(f"{val!r} is neither a quantity nor a model parameter{_suggest(val.strip(), mparams_raw)}", where=pwhere)
+                raise ModelError(f"{val!r} is neither a quantity nor a model parameter{suggest(val.strip(), mparams_raw)}", where=pwhere)
             else:
                 value = to_si(val, spec.unit, what=pwhere)
                 sym = f"{cname}.{pname}"
@@ -305,10 +375,9 @@ def _build(raw: dict, fname: str, text: str) -> Model:
                 raise ModelError(f"must be positive, got {value:g} {spec.unit}", where=pwhere)
             if spec.nonnegative and value < 0:
                 raise ModelError(f"must not be negative, got {value:g} {spec.unit}", where=pwhere)
-            pv[pname] = ParamValue(sym, value)
-        cvalues = {k: v.value for k, v in pv.items()}
-        cvalues.update(opt_values)
-        for bad, msg in cls.validate(cvalues):
+            pv[pname] = ParamValue(sym)
+        cvalues = ComponentValues(symbols, pv, opt_values)
+        for bad, msg in cls.validate(dict(cvalues)):
             raise ModelError(msg, where=f"{where}: parameter {bad!r}")
         comp = cls(cname, cvalues)
         components[cname] = comp
@@ -351,10 +420,10 @@ def _build(raw: dict, fname: str, text: str) -> Model:
                 raise ModelError(f"{p!r} is not of the form component.port", where=cwhere)
             c, q = p.split(".")
             if c not in components:
-                raise ModelError(f"unknown component {c!r} in {p!r}{_suggest(c, components)}", where=cwhere)
+                raise ModelError(f"unknown component {c!r} in {p!r}{suggest(c, components)}", where=cwhere)
             comp = components[c]
             if q not in comp.ports:
-                hint = " (an internal node cannot be connected)" if q in comp.internal else _suggest(q, comp.ports)
+                hint = " (an internal node cannot be connected)" if q in comp.internal else suggest(q, comp.ports)
                 raise ModelError(f"component {c!r} ({comp.type_name()}) has no port {q!r}{hint}; ports: {', '.join(comp.ports) or 'none'}", where=cwhere)
             if (c, q) in seen:
                 raise ModelError(f"port {p!r} is listed twice", where=cwhere)
@@ -393,7 +462,6 @@ def _build(raw: dict, fname: str, text: str) -> Model:
             port_node[m] = nid
 
     scen = raw.get("scenarios", {})
-    digest = hashlib.sha256(text.encode("utf-8")).hexdigest()
     return Model(
         file=fname,
         name=str(meta.get("name", Path(fname).stem)),
@@ -426,7 +494,7 @@ def reduced(model: Model, name: str) -> Model:
 
     table = ((model.raw.get("analysis") or {}).get("reductions") or {})
     if name not in table:
-        raise model.error(f"unknown reduction {name!r}{_suggest(name, table)}; the model defines: {', '.join(table) or 'none'} "
+        raise model.error(f"unknown reduction {name!r}{suggest(name, table)}; the model defines: {', '.join(table) or 'none'} "
                           "([analysis.reductions.NAME] remove = [...], connect = [[...], ...])")
     spec = table[name]
     where = f"[analysis.reductions.{name}]"
@@ -435,7 +503,7 @@ def reduced(model: Model, name: str) -> Model:
     remove = spec.get("remove", [])
     for c in remove:
         if c not in model.components:
-            raise model.error(f"remove: no component {c!r}{_suggest(c, model.components)}", where=where)
+            raise model.error(f"remove: no component {c!r}{suggest(c, model.components)}", where=where)
     raw = copy.deepcopy(model.raw)
     for c in remove:
         raw["components"].pop(c)
@@ -450,7 +518,8 @@ def reduced(model: Model, name: str) -> Model:
         conns.append({"ports": list(extra)})
     raw["connections"] = conns
     try:
-        return _build(raw, model.file, "")
+        digest = hashlib.sha256(f"{model.digest}\0reduction\0{name}".encode()).hexdigest()
+        return _cached_build(raw, model.file, digest, model.libraries)
     except ModelError as exc:
         raise exc.located(file=model.file, where=where)
 
@@ -464,3 +533,21 @@ def _looks_like_unit(s: str) -> bool:
         return True
     except Exception:
         return False
+
+
+def _names_key(model: "Model", where: str, key: str) -> bool:
+    """Whether an error location names the ``set`` key (``K_B``, ``component.param``, ``fluid.x``)
+    or a component parameter bound to it."""
+    if "." in key:
+        c, _, p = key.partition(".")
+        return f"component {c!r}" in where and f"parameter {p!r}" in where or f"[fluid] {p!r}" in where
+    users = [(c, p) for c, pvs in model.params.items() for p, pv in pvs.items() if pv.symbol == key]
+    return f"{key!r}" in where or any(f"component {c!r}" in where and f"parameter {p!r}" in where for c, p in users)
+
+
+def _expression_names(model: "Model") -> dict:
+    import sympy as sp
+
+    names = {n: sp.Symbol(n) for n in model.symbols}
+    names["t"] = sp.Symbol("t")
+    return names

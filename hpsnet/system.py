@@ -3,7 +3,8 @@
 :func:`mechanical` returns a :class:`CompiledMechanical`: DOF names,
 parameter names and SI values, and generated functions for M, C, K and their
 derivatives with respect to every parameter.  On a warm cache it reads the
-model file only to hash it: no TOML parsing, no pint, no sympy.
+model from the cache (:func:`hpsnet.model.load`): no pint, no sympy.  The parameter values
+are the model's (its single store); the compiled functions take them as a vector.
 """
 from __future__ import annotations
 
@@ -59,47 +60,32 @@ class CompiledMechanical(GeneratedFunctions):
             raise ModelError(f"unknown parameter {name!r}; parameters: {', '.join(self.names)}", file=self.file) from None
 
 
-def _read(path) -> bytes:
-    """The bytes the derivation depends on (the file and the files it extends): the cache key."""
-    from .model import source_bytes
-
-    return source_bytes(path)
-
-
-def symbolic(path):
+def symbolic(path_or_model):
     """(Model, MechanicalSystem) -- the symbolic derivation, cached as a pickle."""
     from .mechanics import assemble
-    from .model import load
+    from .model import as_model
 
-    text = _read(path)
-    k = cache.key(text)
-    model = load(path)
-    hit = cache.get(k, "mechanical-symbolic")
-    if hit is not None:
-        return model, hit
-    sysm = assemble(model)
-    cache.put(k, "mechanical-symbolic", sysm)
-    return model, sysm
+    model = as_model(path_or_model)
+    return model, cache.cached(model, "mechanical-symbolic", lambda: assemble(model))
 
 
-def mechanical(path, *, use_cache: bool = True) -> CompiledMechanical:
-    """The compiled mechanical system of a model file (cached)."""
-    text = _read(path)
-    k = cache.key(text)
-    if use_cache:
-        hit = cache.get(k, "mechanical-compiled")
-        if hit is not None:
-            hit.file = str(path)
-            return hit
-    from .mechanics import assemble
-    from .model import load
+def mechanical(path_or_model, *, use_cache: bool = True) -> CompiledMechanical:
+    """The compiled mechanical system of a model (a loaded Model or a file path; cached)."""
+    from .model import as_model
 
-    model = load(path)
-    sysm = assemble(model)
-    cm = compile_mechanical(sysm, str(path), model.symbol_units)
-    if use_cache:
-        cache.put(k, "mechanical-symbolic", sysm)
-        cache.put(k, "mechanical-compiled", cm)
+    model = as_model(path_or_model)
+
+    def build():
+        from .mechanics import assemble
+
+        sysm = assemble(model)
+        if use_cache:
+            cache.cached(model, "mechanical-symbolic", lambda: sysm)
+        return compile_mechanical(sysm, model.file, model.symbol_units)
+
+    cm = cache.cached(model, "mechanical-compiled", build, use_cache=use_cache)
+    cm.file = model.file
+    cm.values = np.array([model.symbols[n] for n in cm.names], dtype=float)
     return cm
 
 
@@ -107,7 +93,7 @@ def compile_mechanical(sysm, file: str, units: dict[str, str]) -> CompiledMechan
     M, C, K = sysm.M, sysm.C, sysm.K
     params = sysm.params
     src = {"mck": generate("mck", params, [M, C, K])}
-    from .mechanics import param_derivatives
+    from .symbolic import param_derivatives
 
     dM, dC, dK = (param_derivatives(X, params) for X in (M, C, K))
     if params:
