@@ -1,51 +1,38 @@
-"""The hand-written hps_typical right-hand side (benchmarks/hand_rhs_hps.py, from the thesis's
+"""The hand-written hps_typical right-hand side (steering/baselines/hand_rhs_hps.py, from the thesis's
 equations) equals the generated one at random states -- an independent check of the generated
 equations -- and the fast kernels' Jacobian equals the sparse analytic one."""
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from hpsnet import timedomain as td
+from hpsnet.timedomain.initial import state_scales
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "models" / "hps_typical.toml"
 
 
 @pytest.fixture(scope="module")
-def rate3(tmp_path_factory):
-    import os
-
-    old = os.environ.get("HPSNET_CACHE_DIR")
-    os.environ["HPSNET_CACHE_DIR"] = str(tmp_path_factory.mktemp("cache"))
-    try:
-        ct = td.compiled(MODEL, "rate_3")
-    finally:
-        if old is None:
-            os.environ.pop("HPSNET_CACHE_DIR", None)
-        else:
-            os.environ["HPSNET_CACHE_DIR"] = old
+def rate3():
+    ct = td.compiled(MODEL, "rate_3")
     prob = ct.problem()
     return ct, prob, td.initial_state(prob, ct.scenario)
 
 
 def _states(ct, y0, n, seed):
     rng = np.random.default_rng(seed)
-    sc = td._scales(ct, y0)
+    sc = state_scales(ct, y0)
     for _ in range(n):
         yield float(rng.uniform(0, 2)), y0 + 0.3 * sc * rng.standard_normal(y0.size)
 
 
 def test_hand_written_rhs_equals_generated(rate3):
     ct, prob, y0 = rate3
-    sys.path.insert(0, str(ROOT))
-    try:
-        from benchmarks.hand_rhs_hps import make_rhs
-    finally:
-        sys.path.pop(0)
+    from steering.baselines.hand_rhs_hps import make_rhs
+
     hand = make_rhs(ct.params, ct.states, prob.p)
     for t, y in _states(ct, y0, 5, 1):
         fg, fh = prob.rhs(t, y), hand(t, y)

@@ -1,5 +1,5 @@
-"""The allocation-free paths of the RODAS4 integrator (hpsnet.timedomain._rodas): the in-place
-f/solve of _FastODE (band and dense LU), the growing segment store, the blocked dense output,
+"""The allocation-free paths of the RODAS4 integrator (hpsnet.rosenbrock.rodas4): the in-place
+f/solve of hpsnet.timedomain.problem.FastODE (band and dense LU), the growing segment store, the blocked dense output,
 and the retry after a non-finite stage."""
 from __future__ import annotations
 
@@ -7,11 +7,8 @@ import numpy as np
 import pytest
 
 from hpsnet import timedomain as td
-
-
-@pytest.fixture(autouse=True)
-def _cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("HPSNET_CACHE_DIR", str(tmp_path / "cache"))
+from hpsnet.rosenbrock import SegmentStore, dense_output, rodas4
+from hpsnet.timedomain.problem import FastODE
 
 
 def _chain(nm: int) -> str:
@@ -31,13 +28,11 @@ def _chain(nm: int) -> str:
 
 
 @pytest.mark.parametrize("nm, banded", [(1, False), (12, True)])
-def test_fast_ode_in_place_f_and_solve(tmp_path, nm, banded):
-    p = tmp_path / "chain.toml"
-    p.write_text(_chain(nm))
-    ct = td.compiled(str(p), "pull")
+def test_fast_ode_in_place_f_and_solve(write_model, nm, banded):
+    ct = td.compiled(str(write_model(_chain(nm), "chain.toml")), "pull")
     prob = ct.problem()
     assert prob.fast
-    ode = td._FastODE(prob)
+    ode = FastODE(prob)
     assert ode.banded is banded          # both LU paths are exercised
     n, perm = ode.n, ode.perm
     rng = np.random.default_rng(3)
@@ -63,7 +58,7 @@ def test_fast_ode_in_place_f_and_solve(tmp_path, nm, banded):
 
 def test_segment_store_grows_and_links_steps():
     n = 3
-    store = td._SegmentStore(np.arange(n, dtype=float), cap=1)
+    store = SegmentStore(np.arange(n, dtype=float), cap=1)
     for k in range(9):                       # 1 -> 2 -> 4 -> 8 -> 16 rows
         d = store.next_d()
         d[0], d[1] = 100.0 + k, 200.0 + k
@@ -90,7 +85,7 @@ def test_dense_output_in_blocks_with_a_row_order():
     grid = np.sort(np.concatenate([rng.uniform(0, st[-1] + sh[-1], 23), st]))
     rows = np.array([2, 0, 3, 1])
     out = np.full((n, grid.size + 2), np.nan)
-    td._rodas_dense(segs, grid, n, rows=rows, out=out[:, 1:-1], block=3)
+    dense_output(segs, grid, n, rows=rows, out=out[:, 1:-1], block=3)
     assert np.isnan(out[:, [0, -1]]).all()
     k = np.minimum(np.searchsorted(st + sh, grid - 1e-15 * np.maximum(1.0, grid), side="left"), ns - 1)
     s = np.clip((grid - st[k]) / sh[k], 0.0, 1.0)[:, None]
@@ -98,11 +93,11 @@ def test_dense_output_in_blocks_with_a_row_order():
     np.testing.assert_array_equal(out[:, 1:-1], ref.T[rows])
     at_start = np.isin(grid, st)                              # the states at the step boundaries
     np.testing.assert_allclose(out[:, 1:-1][:, at_start], Y[np.searchsorted(st, grid[at_start])].T[rows], rtol=1e-12)
-    np.testing.assert_array_equal(td._rodas_dense(segs, grid, n), td._rodas_dense(segs, grid, n, block=10**6))
+    np.testing.assert_array_equal(dense_output(segs, grid, n), dense_output(segs, grid, n, block=10**6))
 
 
 class _Decay:
-    """y' = -λ·y with the _FastODE interface; f returns NaN on call number ``nan_call``."""
+    """y' = -λ·y with the ode protocol of hpsnet.rosenbrock; f returns NaN on call number ``nan_call``."""
 
     def __init__(self, lam, nan_call):
         self.lam = np.asarray(lam, float)
@@ -132,12 +127,12 @@ class _Decay:
 
 def test_rodas_retries_after_a_non_finite_stage():
     lam = np.array([1.0, 30.0])
-    ref = td._rodas(_Decay(lam, 0), np.ones(2), 1.0, 1e-6, np.full(2, 1e-9), np.inf)
+    ref = rodas4(_Decay(lam, 0), np.ones(2), 1.0, 1e-6, np.full(2, 1e-9), np.inf)
     assert ref[1] is None
     # call 4 = the first attempt's stage 3 (calls: f0, then stages 1..5): its NaN rejects the
     # attempt and must not reach the retry through the rows it weighs by zero
     ode = _Decay(lam, 4)
-    steps, failure, t, y, segs = td._rodas(ode, np.ones(2), 1.0, 1e-6, np.full(2, 1e-9), np.inf)
+    steps, failure, t, y, segs = rodas4(ode, np.ones(2), 1.0, 1e-6, np.full(2, 1e-9), np.inf)
     assert failure is None
     assert t == 1.0
     np.testing.assert_allclose(y, np.exp(-lam), rtol=1e-5, atol=1e-9)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from hpsnet import timedomain as td
+from hpsnet.timedomain.initial import state_scales
 from hpsnet.cli import main
 from hpsnet.errors import ModelError
 
@@ -21,17 +22,6 @@ density = "{RHO} kg/m^3"
 bulk_modulus = "{BETA} Pa"
 kinematic_viscosity = "{NU} m^2/s"
 """
-
-
-@pytest.fixture(autouse=True)
-def _cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("HPSNET_CACHE_DIR", str(tmp_path / "cache"))
-
-
-def _write(tmp_path, text, name="m.toml"):
-    p = tmp_path / name
-    p.write_text(text)
-    return str(p)
 
 
 M, K, D, F0 = 2.0, 800.0, 4.0, 10.0
@@ -74,8 +64,8 @@ set = {{ "force.F" = "1/(0.3 - t)**3" }}
 """
 
 
-def test_step_force_closed_form(tmp_path):
-    res = td.simulate(_write(tmp_path, MSD), "step")
+def test_step_force_closed_form(write_model):
+    res = td.simulate(write_model(MSD), "step")
     wn = math.sqrt(K / M)
     z = D / (2 * math.sqrt(K * M))
     wd = wn * math.sqrt(1 - z * z)
@@ -87,8 +77,8 @@ def test_step_force_closed_form(tmp_path):
     assert res.t[1] - res.t[0] == pytest.approx(1 / 20000)
 
 
-def test_sine_force_closed_form(tmp_path):
-    res = td.simulate(_write(tmp_path, MSD), "sine")
+def test_sine_force_closed_form(write_model):
+    res = td.simulate(write_model(MSD), "sine")
     w = 30.0
     # x'' + 2 z wn x' + wn^2 x = (F0/M) sin(w t), x(0) = x'(0) = 0
     c, k, m = D, K, M
@@ -105,7 +95,7 @@ def test_sine_force_closed_form(tmp_path):
     assert np.max(np.abs(res["mass"] - x)) < 1e-5 * np.max(np.abs(x))
 
 
-def test_undamped_chain_conserves_energy(tmp_path):
+def test_undamped_chain_conserves_energy(write_model):
     k1, k2, k3, m1, m2, m3 = 1e4, 2e4, 5e3, 1.0, 2.0, 0.5
     text = f"""
 [model]
@@ -145,7 +135,7 @@ t_end = 0.5
 rtol = 1e-8
 initial = {{ m1 = 0.01, m3 = -0.02, "m2.v" = 0.5 }}
 """
-    res = td.simulate(_write(tmp_path, text), "free")
+    res = td.simulate(write_model(text), "free")
     e = res["energy"]
     e0 = 0.5 * k1 * 0.01 ** 2 + 0.5 * k2 * 0.01 ** 2 + 0.5 * k3 * 0.02 ** 2 + 0.5 * m2 * 0.25
     assert e[0] == pytest.approx(e0, rel=1e-12)
@@ -189,19 +179,19 @@ t_end = 0.5
 """
 
 
-def test_speed_source_reaction_is_k_omega_t(tmp_path):
+def test_speed_source_reaction_is_k_omega_t(write_model):
     k, w = 50.0, 2.0
-    res = td.simulate(_write(tmp_path, _driven(str(w), k)), "run")
+    res = td.simulate(write_model(_driven(str(w), k)), "run")
     np.testing.assert_allclose(res["drive.torque"], k * w * res.t, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(res["drive_angle"], w * res.t, rtol=1e-12, atol=1e-15)
     assert "rotor" in res.columns and "drive" not in res.columns
 
 
-def test_speed_source_with_a_ramped_speed(tmp_path):
+def test_speed_source_with_a_ramped_speed(write_model):
     """omega = ramp(0, 0.2, 0, 3): the prescribed angle is the integral of a Piecewise (its
     generated code uses Min/Max); angle and reaction follow the closed form."""
     k = 50.0
-    res = td.simulate(_write(tmp_path, _driven("ramp(0, 0.2, 0, 3)", k)), "run")
+    res = td.simulate(write_model(_driven("ramp(0, 0.2, 0, 3)", k)), "run")
     t = res.t
     angle = np.where(t < 0.2, 7.5 * t ** 2, 0.3 + 3.0 * (t - 0.2))      # ∫ ramp: 15·t²/2, then 3 rad/s
     np.testing.assert_allclose(res["drive_angle"], angle, rtol=1e-9, atol=1e-12)
@@ -310,8 +300,8 @@ def _hand_rhs(t, x, v, pA, pB):
     return np.array([v, acc, dpA, dpB]), ps
 
 
-def test_generated_rhs_and_jacobian_equal_hand_written(tmp_path):
-    ct = td.compiled(_write(tmp_path, VALVE_CYL), "run")
+def test_generated_rhs_and_jacobian_equal_hand_written(write_model):
+    ct = td.compiled(write_model(VALVE_CYL), "run")
     assert ct.states[:2] == ["rack", "rack.v"]
     assert len(ct.algebraic) == 1          # the supply node: no capacitance -> inner Newton (index 1)
     prob = ct.problem()
@@ -340,8 +330,8 @@ def test_generated_rhs_and_jacobian_equal_hand_written(tmp_path):
         assert np.all(np.abs(Jo - Jh) <= 2e-5 * np.abs(Jh) + 1e-6 * colscale[None, :]), (Jo, Jh)
 
 
-def test_valve_cylinder_simulates_and_boosts(tmp_path):
-    res = td.simulate(_write(tmp_path, VALVE_CYL), "run")
+def test_valve_cylinder_simulates_and_boosts(write_model):
+    res = td.simulate(write_model(VALVE_CYL), "run")
     assert res.complete
     # twisting the spool opens P->A: chamber A pressurises, the rack moves +, the load spring balances it
     assert res["cylinder_pressure"][-1] > 0
@@ -352,7 +342,7 @@ def test_valve_cylinder_simulates_and_boosts(tmp_path):
 
 
 # ----------------------------------------------------------------------------- hydraulic demo: Jacobian vs FD
-def _demo_with_scenario(tmp_path):
+def _demo_with_scenario(write_model):
     text = (ROOT / "models" / "hps_hydraulic_demo.toml").read_text()
     text += """
 [components.driver]
@@ -371,14 +361,14 @@ cylinder_pressure = "cylinder.A - cylinder.B"
 t_end = 0.1
 set = { "driver.tau" = "ramp(0, 0.05, 0, 2)" }
 """
-    return _write(tmp_path, text, "demo.toml")
+    return write_model(text, "demo.toml")
 
 
-def test_jacobian_matches_finite_differences_on_demo(tmp_path):
-    ct = td.compiled(_demo_with_scenario(tmp_path), "ramp")
+def test_jacobian_matches_finite_differences_on_demo(write_model):
+    ct = td.compiled(_demo_with_scenario(write_model), "ramp")
     prob = ct.problem()
     y0 = td.initial_state(prob, ct.scenario)
-    scale = td._scales(ct, y0)
+    scale = state_scales(ct, y0)
     rng = np.random.default_rng(3)
     y = y0 + 0.05 * scale * rng.normal(size=y0.size)
     y[0] += 0.02     # a twisted valve
@@ -399,15 +389,15 @@ def test_jacobian_matches_finite_differences_on_demo(tmp_path):
     assert prob.jac(t, y).nnz < 0.2 * y.size ** 2
 
 
-def test_demo_ramp_builds_pressure(tmp_path):
-    res = td.simulate(_demo_with_scenario(tmp_path), "ramp")
+def test_demo_ramp_builds_pressure(write_model):
+    res = td.simulate(_demo_with_scenario(write_model), "ramp")
     assert res["twist_angle"][-1] > 0.01
     assert res["boost_force"][-1] > 50
     assert res.stats["wall_s"] < 10
 
 
 # ----------------------------------------------------------------------------- lumped pipe vs exact transfer matrix
-def test_lumped_pipe_matches_exact_transfer_matrix(tmp_path):
+def test_lumped_pipe_matches_exact_transfer_matrix(write_model):
     from components.hydraulic import equivalent_bulk_modulus
 
     L, ri, e, E = 0.4, 0.005, 0.004, 2.1e11
@@ -446,7 +436,7 @@ ports = ["load.b", "tank.port"]
 t_end = 0.08
 rtol = 1e-7
 """
-    res = td.simulate(_write(tmp_path, text), "ripple")
+    res = td.simulate(write_model(text), "ripple")
     f = vanes * rpm / 60
     w = 2 * math.pi * f
     t = res.t
@@ -477,8 +467,8 @@ rtol = 1e-7
 
 
 # ----------------------------------------------------------------------------- CLI and bad input
-def test_cli_csv_header_and_json(tmp_path, capsys):
-    path = _write(tmp_path, VALVE_CYL)
+def test_cli_csv_header_and_json(tmp_path, capsys, write_model):
+    path = str(write_model(VALVE_CYL))
     out = tmp_path / "r.csv"
     rc = main(["simulate", path, "--scenario", "run", "--t-end", "0.05", "--out", str(out), "--json"])
     assert rc == 0
@@ -495,48 +485,48 @@ def test_cli_csv_header_and_json(tmp_path, capsys):
     assert png.stat().st_size > 1000
 
 
-def _err(capsys, argv):
-    rc = main(argv)
+def _err(run_cli, argv):
+    rc, _, err = run_cli(argv)
     assert rc == 2
-    return capsys.readouterr().err
+    return err
 
 
-def test_unknown_scenario_suggests(tmp_path, capsys):
-    err = _err(capsys, ["simulate", _write(tmp_path, MSD), "--scenario", "stepp"])
+def test_unknown_scenario_suggests(write_model, run_cli):
+    err = _err(run_cli, ["simulate", write_model(MSD), "--scenario", "stepp"])
     assert "unknown scenario 'stepp'" in err and "did you mean 'step'" in err
 
 
-def test_bad_expression_and_unknown_names(tmp_path, capsys):
+def test_bad_expression_and_unknown_names(write_model, run_cli):
     bad = MSD.replace('set = { "force.F" = "10" }', 'set = { "force.F" = "10*sin(30*t" }')
-    err = _err(capsys, ["simulate", _write(tmp_path, bad), "--scenario", "step"])
+    err = _err(run_cli, ["simulate", write_model(bad), "--scenario", "step"])
     assert "[scenarios.step] set 'force.F'" in err and "cannot parse" in err
     bad = MSD.replace('set = { "force.F" = "10" }', 'set = { "force.F" = "10*omega" }')
-    err = _err(capsys, ["simulate", _write(tmp_path, bad, "b2.toml"), "--scenario", "step"])
+    err = _err(run_cli, ["simulate", write_model(bad, "b2.toml"), "--scenario", "step"])
     assert "unknown name" in err and "omega" in err
     bad = MSD.replace('set = { "force.F" = "10" }', 'set = { "forse.F" = "10" }')
-    err = _err(capsys, ["simulate", _write(tmp_path, bad, "b3.toml"), "--scenario", "step"])
+    err = _err(run_cli, ["simulate", write_model(bad, "b3.toml"), "--scenario", "step"])
     assert "unknown component 'forse'" in err and "did you mean 'force'" in err
     bad = MSD.replace('set = { "force.F" = "10" }', 'set = { "force.G" = "10" }')
-    err = _err(capsys, ["simulate", _write(tmp_path, bad, "b4.toml"), "--scenario", "step"])
+    err = _err(run_cli, ["simulate", write_model(bad, "b4.toml"), "--scenario", "step"])
     assert "no parameter 'G'" in err
     bad = MSD.replace('spring_force = "spring.k*mass + spring.d*mass.v"', 'spring_force = "spring.k*mas"')
-    err = _err(capsys, ["simulate", _write(tmp_path, bad, "b5.toml"), "--scenario", "step"])
+    err = _err(run_cli, ["simulate", write_model(bad, "b5.toml"), "--scenario", "step"])
     assert "signals 'spring_force'" in err and "mas" in err and "did you mean 'mass'" in err
 
 
-def test_t_end_must_be_positive(tmp_path, capsys):
-    path = _write(tmp_path, MSD)
-    err = _err(capsys, ["simulate", path, "--scenario", "step", "--t-end", "0"])
+def test_t_end_must_be_positive(write_model, run_cli):
+    path = write_model(MSD)
+    err = _err(run_cli, ["simulate", path, "--scenario", "step", "--t-end", "0"])
     assert "t_end must be > 0" in err
     bad = MSD.replace("t_end = 1.0\nrtol = 1e-8", "t_end = -1.0\nrtol = 1e-8", 1)
-    err = _err(capsys, ["simulate", _write(tmp_path, bad, "neg.toml"), "--scenario", "step"])
+    err = _err(run_cli, ["simulate", write_model(bad, "neg.toml"), "--scenario", "step"])
     assert "[scenarios.step] t_end" in err and "must be > 0" in err
 
 
-def test_integration_failure_keeps_partial_file(tmp_path, capsys):
-    path = _write(tmp_path, MSD)
+def test_integration_failure_keeps_partial_file(tmp_path, write_model, run_cli):
+    path = write_model(MSD)
     out = tmp_path / "res.csv"
-    err = _err(capsys, ["simulate", path, "--scenario", "blowup", "--out", str(out)])
+    err = _err(run_cli, ["simulate", path, "--scenario", "blowup", "--out", str(out)])
     assert "integration failed at t = 0.29" in err or "integration failed at t = 0.3" in err
     assert "mass" in err                       # names the state that blew up
     assert not out.exists()                    # never a truncated file under the real name
