@@ -6,6 +6,9 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .cli_freq import register as register_frequency_commands
+from .cli_study import register as register_study_commands
+from .cli_time import register as register_time_commands
 from .errors import ModelError
 from .report import dump_json, table
 
@@ -197,7 +200,15 @@ def cmd_bench(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(*, plugins: bool = True) -> argparse.ArgumentParser:
+    """The ``hpsnet`` parser: the core's subcommands and, with ``plugins``, the plugins' (:mod:`hpsnet.plugins`)."""
+    ap, sub, add = _core_parser()
+    if plugins:
+        _extend(sub, add)
+    return ap
+
+
+def _core_parser():
     ap = argparse.ArgumentParser(prog="hpsnet", description="hydraulic power steering networks: modal, frequency-domain and time-domain analysis")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
 
@@ -227,22 +238,53 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     add("components", cmd_components, "list the component library", file=False)
     # analyses that live in their own modules register their subcommands here
-    for modname in ("hpsnet.cli_freq", "hpsnet.cli_time"):
-        try:
-            mod = __import__(modname, fromlist=["register"])
-        except ModuleNotFoundError as exc:
-            if exc.name != modname:
-                raise
-            continue
-        mod.register(add)
+    register_frequency_commands(add)
+    register_time_commands(add)
+    register_study_commands(add)
     p = add("bench", cmd_bench, "benchmarks (derivation, modal, generated code vs hand-written)", file=False)
     p.add_argument("--model", default=None, help="model to benchmark (default: bundled hps_typical)")
     p.add_argument("--repeat", type=int, default=5)
-    return ap
+    return ap, sub, add
+
+
+def _extend(sub, add) -> None:
+    """Add the plugins' forms (choices and options of every ``--form``) and subcommands."""
+    from . import cli_common
+    from .plugins import forms, load
+
+    form_parsers = [p for p in dict.fromkeys(sub.choices.values()) if getattr(p, "form_action", None) is not None]
+    names = list(forms())
+    plugins = load()
+    for p in form_parsers:
+        p.form_action.choices.extend(n for n in names if n not in p.form_action.choices)
+        for pl in plugins:
+            hook = pl.hook("form_arguments")
+            if hook is not None:
+                hook(p)
+    for pl in plugins:
+        hook = pl.hook("register_cli")
+        if hook is not None:
+            hook(add, cli_common)
+
+
+def _needs_plugins(argv, sub) -> bool:
+    """Whether parsing ``argv`` needs the plugins: help, a command the core does not have, or one
+    that takes ``--form`` (the plugins' forms and their options)."""
+    cmd = next((a for a in argv if not a.startswith("-")), None)
+    if cmd is None or cmd not in sub.choices:
+        return True
+    return getattr(sub.choices[cmd], "form_action", None) is not None
 
 
 def main(argv=None) -> int:
-    ap = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ap, sub, add = _core_parser()
+    try:
+        if _needs_plugins(argv, sub):        # lazily: `hpsnet modal` never scans the entry points
+            _extend(sub, add)
+    except ModelError as exc:
+        print(f"hpsnet: error: {exc}", file=sys.stderr)
+        return 2
     args = ap.parse_args(argv)
     if not getattr(args, "fn", None):
         ap.print_help()

@@ -1,9 +1,9 @@
 """The nonlinear eigenproblem T(λ)·v = 0: null vectors, root sensitivities, continuation.
 
 Works on any *provider* exposing ``T(s, p=None)``, ``dT(s, p=None)`` (∂T/∂s) and
-``dT_dp(s, p=None)`` (∂T/∂p_j, shape (k, n_params, n, n)) for 1-D arrays of
-complex ``s`` -- the network form, the thesis form and the hydraulic subsystem
-all do.
+``dT_dp(s, p=None, only=None)`` (∂T/∂p_j, shape (k, n_params, n, n); ``only=j``:
+entry j alone) for 1-D arrays of complex ``s`` -- the network form, the thesis
+form and the hydraulic subsystem all do.
 
 * Null vectors: right/left singular vectors of the smallest singular value.
 * Sensitivity of a simple root (first-order perturbation of T(λ(p), p) v = 0):
@@ -71,15 +71,23 @@ def newton(prov, s0: complex, p=None, *, tol: float = 1e-12, maxit: int = 40) ->
     return s, False
 
 
-def root_sensitivity(prov, lam: complex, p=None) -> np.ndarray:
-    """dλ/dp_j for every parameter (complex), at a simple root λ."""
+def root_sensitivity(prov, lam: complex, p=None, *, only: int | None = None) -> np.ndarray:
+    """dλ/dp_j for every parameter (complex), at a simple root λ.
+
+    ``only=j``: entry j alone (the others 0), asking the provider for ∂T/∂p_j only
+    (``dT_dp(s, p, only=j)``: the thesis form differentiates one parameter instead of all)."""
     v, w, _ = null_vectors(prov, lam, p)
     dTs = _one(prov.dT, lam, p)
-    dTp = _one(prov.dT_dp, lam, p)          # (n_params, n, n)
+    s = np.atleast_1d(np.asarray(lam, dtype=complex))
+    dTp = (prov.dT_dp(s, p) if only is None else prov.dT_dp(s, p, only=only))[0]     # (n_params, n, n)
     den = w.conj() @ dTs @ v
     if den == 0:
         raise AnalysisError(f"root {lam} is not simple: its sensitivity is undefined")
-    num = np.einsum("i,pij,j->p", w.conj(), dTp, v)
+    if only is None:
+        num = np.einsum("i,pij,j->p", w.conj(), dTp, v)
+    else:
+        num = np.zeros(dTp.shape[0], complex)
+        num[only] = np.einsum("i,pij,j->p", w.conj(), dTp[only:only + 1], v)[0]
     return -num / den
 
 
@@ -113,13 +121,15 @@ def continuation(prov, roots: np.ndarray, param_index: int, factors, p0=None, *,
             while fcur != ft:
                 h = ft - fcur
                 ok = False
+                # the predictor's slopes dλ/dp at fcur: once per step (not on every halving), and for
+                # the swept parameter only
+                pcur = pvec(fcur)
+                slope = np.array([root_sensitivity(prov, lam, pcur, only=param_index)[param_index] for lam in cur],
+                                 dtype=complex)
                 for _ in range(max_halvings):
                     f_new = fcur + h
                     pnew = pvec(f_new)
-                    pred = np.empty_like(cur)
-                    for i, lam in enumerate(cur):
-                        d = root_sensitivity(prov, lam, pvec(fcur))[param_index]
-                        pred[i] = lam + d * base * h
+                    pred = cur + slope * base * h
                     new = np.empty_like(cur)
                     good = True
                     for i, lam in enumerate(pred):

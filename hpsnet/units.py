@@ -26,13 +26,14 @@ def registry():
 
 
 @lru_cache(maxsize=256)
-def _unit(spec: str):
+def unit_quantity(spec: str):
+    """One ``spec`` (``""``: dimensionless) as a pint Quantity, e.g. to compare dimensions."""
     ureg = registry()
     return ureg.Quantity(1.0, spec if spec else "dimensionless")
 
 
 def dimension_text(spec: str) -> str:
-    q = _unit(spec)
+    q = unit_quantity(spec)
     d = q.dimensionality
     return str(d) if str(d) != "dimensionless" else "dimensionless"
 
@@ -58,7 +59,7 @@ def to_si(value, unit: str, *, what: str) -> float:
         raise ModelError(f"cannot read {value!r} as a quantity: {exc}", where=what) from None
     except Exception as exc:  # pint raises a variety of errors on garbage
         raise ModelError(f"cannot read {value!r} as a quantity ({exc})", where=what) from None
-    target = _unit(unit)
+    target = unit_quantity(unit)
     if not isinstance(q, ureg.Quantity):
         q = ureg.Quantity(float(q), "dimensionless")
     if q.dimensionality != target.dimensionality:
