@@ -16,6 +16,8 @@ SPEC §6 slips are noted where they matter.
 from hpsnet.component import Component, Option, Param
 from hpsnet.ports import HYD, ROT, TRANS
 
+from . import _partial
+
 _FLUID = {
     "density": Param("kg/m^3", positive=True, fluid="density", doc="fluid density"),
     "bulk_modulus": Param("Pa", positive=True, fluid="bulk_modulus", doc="fluid bulk modulus"),
@@ -205,7 +207,7 @@ class Tank(Component):
         eq.residual(eq.x("port"))
 
 
-class Orifice(Component):
+class Orifice(_partial.PartialCompliant):
     """Fixed turbulent orifice a → b: q = Cd·A·sqrt(2Δp/ρ), regularised (:func:`orifice_flow`).
 
     Small-signal: a resistance 2Δp̄/q̄ at the operating point (eq 5.9).
@@ -220,10 +222,8 @@ class Orifice(Component):
         **_fluid("density"),
     }
 
-    def equations(self, eq):
-        q = orifice_flow(eq.sym, self.Cd, self.area, eq.x("a") - eq.x("b"), self.density, self.p_transition)
-        eq.flow("a", q)
-        eq.flow("b", -q)
+    def law(self, eq):
+        return orifice_flow(eq.sym, self.Cd, self.area, self.dx(eq), self.density, self.p_transition)
 
 
 class Volume(Component):

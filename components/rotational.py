@@ -1,6 +1,12 @@
-"""Rotational mechanics: angle φ [rad] across, torque τ [N·m] through."""
+"""Rotational mechanics: angle φ [rad] across, torque τ [N·m] through.
+
+Spring and Friction declare only ports and parameters: their equations are the
+two-port laws of :mod:`components._partial`, shared with the other mechanical domain.
+"""
 from hpsnet.component import Component, Param
 from hpsnet.ports import ROT
+
+from . import _partial
 
 
 class Inertia(Component):
@@ -14,7 +20,7 @@ class Inertia(Component):
         eq.flow("flange", self.J * eq.a("flange"))
 
 
-class Spring(Component):
+class Spring(_partial.PartialSpringDamper):
     """Torsional spring with a parallel viscous damper: τ_a = k(φa−φb) + d(φ̇a−φ̇b)."""
 
     summary = "torsional spring k with parallel damper d"
@@ -23,11 +29,6 @@ class Spring(Component):
         "k": Param("N*m/rad", nonnegative=True, doc="torsional stiffness"),
         "d": Param("N*m*s/rad", default=0.0, nonnegative=True, doc="parallel damping"),
     }
-
-    def equations(self, eq):
-        tau = self.k * (eq.x("a") - eq.x("b")) + self.d * (eq.v("a") - eq.v("b"))
-        eq.flow("a", tau)
-        eq.flow("b", -tau)
 
 
 class Fixed(Component):
@@ -68,7 +69,7 @@ class SpeedSource(Component):
         eq.constraint(eq.x("flange") - s.integrate(self.omega.subs(eq.t, tau), (tau, 0, eq.t)))
 
 
-class Friction(Component):
+class Friction(_partial.PartialFriction):
     """Coulomb friction between two flanges, smoothed: τ_a = T0·tanh(β(φ̇a−φ̇b)).
 
     Nonlinear: part of the time-domain residual only.  Linear (modal,
@@ -82,8 +83,4 @@ class Friction(Component):
         "T0": Param("N*m", nonnegative=True, doc="friction torque amplitude"),
         "beta": Param("s/rad", default=1000.0, positive=True, doc="tanh sharpness (thesis: 1000)"),
     }
-
-    def equations(self, eq):
-        tau = self.T0 * eq.sym.tanh(self.beta * (eq.v("a") - eq.v("b")))
-        eq.flow("a", tau, linear=False)
-        eq.flow("b", -tau, linear=False)
+    amplitude = "T0"          # the parameter PartialFriction's law scales

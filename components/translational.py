@@ -1,6 +1,12 @@
-"""Translational mechanics: displacement x [m] across, force F [N] through."""
+"""Translational mechanics: displacement x [m] across, force F [N] through.
+
+Spring and Friction declare only ports and parameters: their equations are the
+two-port laws of :mod:`components._partial`, shared with the other mechanical domain.
+"""
 from hpsnet.component import Component, Param
 from hpsnet.ports import TRANS
+
+from . import _partial
 
 
 class Mass(Component):
@@ -14,7 +20,7 @@ class Mass(Component):
         eq.flow("flange", self.m * eq.a("flange"))
 
 
-class Spring(Component):
+class Spring(_partial.PartialSpringDamper):
     """Linear spring with a parallel viscous damper: F_a = k(xa−xb) + d(ẋa−ẋb)."""
 
     summary = "linear spring k with parallel damper d"
@@ -23,11 +29,6 @@ class Spring(Component):
         "k": Param("N/m", nonnegative=True, doc="stiffness"),
         "d": Param("N*s/m", default=0.0, nonnegative=True, doc="parallel damping"),
     }
-
-    def equations(self, eq):
-        f = self.k * (eq.x("a") - eq.x("b")) + self.d * (eq.v("a") - eq.v("b"))
-        eq.flow("a", f)
-        eq.flow("b", -f)
 
 
 class Fixed(Component):
@@ -51,7 +52,7 @@ class ForceSource(Component):
         eq.flow("flange", -self.F)
 
 
-class Friction(Component):
+class Friction(_partial.PartialFriction):
     """Coulomb friction between two flanges, smoothed: F_a = F0·tanh(β(ẋa−ẋb)).
 
     Nonlinear: time-domain residual only; linear analyses leave it out.
@@ -63,8 +64,4 @@ class Friction(Component):
         "F0": Param("N", nonnegative=True, doc="friction force amplitude"),
         "beta": Param("s/m", default=1000.0, positive=True, doc="tanh sharpness (thesis: 1000)"),
     }
-
-    def equations(self, eq):
-        f = self.F0 * eq.sym.tanh(self.beta * (eq.v("a") - eq.v("b")))
-        eq.flow("a", f, linear=False)
-        eq.flow("b", -f, linear=False)
+    amplitude = "F0"          # the parameter PartialFriction's law scales

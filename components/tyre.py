@@ -20,9 +20,24 @@ Ground friction, option ``ground``:
   reversal it unloads through the same stiffness (hysteresis, no jump).
   The thesis's model has no such build-up, but its results show one: its
   torsion-bar twist "keeps increasing until the 1.0 second mark" at 3 rad/s.
+* ``"stribeck"``: the bristle build-up above with a sliding friction that
+  FALLS with the patch's speed (velocity weakening, Stribeck):
+  T = T_g·z·μ(φ̇)/μ_s,  μ(φ̇)/μ_s = r + (1 − r)·exp(−(φ̇/ω_s)²),
+  r = ``stribeck_ratio`` (μ_k/μ_s), ω_s = ``stribeck_speed``.  The factor acts
+  at once (the sliding part of the footprint carries μ(v_slip)·pressure); at a
+  patch speed φ̇ it is a negative damper T_g·z·(1 − r)·(2φ̇/ω_s²)·exp(−(φ̇/ω_s)²)
+  on the patch, zero at rest and growing with the steering rate while
+  φ̇ < ω_s/√2 -- with z's build-up, what makes a fast parking manoeuvre
+  shudder, a faster one earlier, and a slow one not at all.  Rubber on a dry
+  road loses part of its static (stick) friction once the footprint slides
+  (stick-slip of the tread, the tyre side of parking "judder"); the thesis
+  names "friction between the road and tyres" among the causes of shudder
+  (ch. 2) but models none of it.  r = 1 is ``"bristle"``.
 """
 from hpsnet.component import Component, Option, Param
 from hpsnet.ports import ROT, TRANS
+
+from ._partial import smoothed_coulomb, spring_damper
 
 
 class Tyre(Component):
@@ -38,23 +53,33 @@ class Tyre(Component):
         "T_ground": Param("N*m", default=0.0, nonnegative=True, doc="ground friction torque amplitude on the patch"),
         "beta": Param("s/rad", default=1000.0, positive=True, doc="tanh sharpness of the ground friction"),
         "phi_slide": Param("rad", default=0.035, positive=True,
-                           doc="ground = bristle: patch rotation over which the ground torque builds up (63 %)"),
+                           doc="ground = bristle/stribeck: patch rotation over which the ground torque builds up (63 %)"),
+        "stribeck_ratio": Param("", default=1.0, positive=True,
+                                doc="ground = stribeck: kinetic/static friction ratio mu_k/mu_s (1: no weakening)"),
+        "stribeck_speed": Param("rad/s", default=0.6, positive=True,
+                                doc="ground = stribeck: patch speed over which the friction falls from mu_s towards mu_k"),
     }
-    options = {"ground": Option(("tanh", "bristle"), "tanh",
-                                "ground friction: full scrub torque at once (tanh), or built up over phi_slide (bristle)")}
+    options = {"ground": Option(("tanh", "bristle", "stribeck"), "tanh",
+                                "ground friction: full scrub torque at once (tanh), built up over phi_slide (bristle), "
+                                "or built up and falling with the sliding speed (stribeck)")}
 
     def equations(self, eq):
-        tw = self.k_twist * (eq.x("wheel_rot") - eq.x("patch")) + self.d_twist * (eq.v("wheel_rot") - eq.v("patch"))
+        tw = spring_damper(self.k_twist, self.d_twist, eq.x("wheel_rot") - eq.x("patch"), eq.v("wheel_rot") - eq.v("patch"))
         eq.flow("wheel_rot", tw)
         eq.flow("patch", -tw + self.J_patch * eq.a("patch"))
         w = eq.v("patch")
-        if self.ground == "bristle":
+        if self.ground in ("bristle", "stribeck"):
             z = eq.variable("z")
             eq.residual(self.phi_slide * eq.der(z) - w * (1 - z * eq.sym.tanh(self.beta * w)))
-            eq.flow("patch", self.T_ground * z, linear=False)
+            if self.ground == "stribeck":
+                r = self.stribeck_ratio
+                mu = r + (1 - r) * eq.sym.exp(-(w / self.stribeck_speed) ** 2)
+                eq.flow("patch", self.T_ground * z * mu, linear=False)
+            else:
+                eq.flow("patch", self.T_ground * z, linear=False)
         else:
-            eq.flow("patch", self.T_ground * eq.sym.tanh(self.beta * w), linear=False)
-        eq.flow("wheel_lat", self.k_lat * eq.x("wheel_lat") + self.d_lat * eq.v("wheel_lat"))
+            eq.flow("patch", smoothed_coulomb(eq.sym, self.T_ground, self.beta, w), linear=False)
+        eq.flow("wheel_lat", spring_damper(self.k_lat, self.d_lat, eq.x("wheel_lat"), eq.v("wheel_lat")))
 
     def frequency(self, eq):
         """Nothing beyond the linear mechanical part (M, C, K): the ground friction, and with it the

@@ -2,8 +2,6 @@
 naming the file and the thing at fault, no traceback."""
 from __future__ import annotations
 
-import textwrap
-
 import pytest
 
 from hpsnet.cli import main
@@ -48,17 +46,6 @@ ports = ["rod.b", "tground.flange"]
 """
 
 
-@pytest.fixture(autouse=True)
-def _cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("HPSNET_CACHE_DIR", str(tmp_path / "cache"))
-
-
-def write(tmp_path, text, name="bad.toml"):
-    p = tmp_path / name
-    p.write_text(textwrap.dedent(text))
-    return p
-
-
 def run_bad(capsys, path, *needles, commands=("check", "modal")):
     """Run each command; assert exit 2, a single 'hpsnet: error:' line naming file + needles."""
     for cmd in commands:
@@ -76,136 +63,136 @@ def run_bad(capsys, path, *needles, commands=("check", "modal")):
     return line
 
 
-def test_good_model_is_fine(tmp_path, capsys):
-    p = write(tmp_path, GOOD, "good.toml")
+def test_good_model_is_fine(write_model, capsys):
+    p = write_model(GOOD, "good.toml")
     assert main(["check", str(p)]) == 0
     assert "OK" in capsys.readouterr().out
     assert main(["modal", str(p)]) == 0
 
 
-def test_malformed_toml(tmp_path, capsys):
-    p = write(tmp_path, GOOD.replace('[components.rod]', '[components.rod'))
+def test_malformed_toml(write_model, capsys):
+    p = write_model(GOOD.replace('[components.rod]', '[components.rod'))
     run_bad(capsys, p, "TOML")
 
 
-def test_malformed_toml_unterminated_string(tmp_path, capsys):
-    p = write(tmp_path, GOOD.replace('k = "1e5 N/m"', 'k = "1e5 N/m'))
+def test_malformed_toml_unterminated_string(write_model, capsys):
+    p = write_model(GOOD.replace('k = "1e5 N/m"', 'k = "1e5 N/m'))
     run_bad(capsys, p, "TOML")
 
 
-def test_duplicate_table_is_a_toml_error(tmp_path, capsys):
-    p = write(tmp_path, GOOD + '\n[components.wheel]\ntype = "rotational.Inertia"\nJ = 1\n')
+def test_duplicate_table_is_a_toml_error(write_model, capsys):
+    p = write_model(GOOD + '\n[components.wheel]\ntype = "rotational.Inertia"\nJ = 1\n')
     run_bad(capsys, p, "TOML")
 
 
-def test_unknown_component_type_suggests(tmp_path, capsys):
-    p = write(tmp_path, GOOD.replace('type = "rotational.Inertia"', 'type = "rotational.Inertai"'))
+def test_unknown_component_type_suggests(write_model, capsys):
+    p = write_model(GOOD.replace('type = "rotational.Inertia"', 'type = "rotational.Inertai"'))
     line = run_bad(capsys, p, "wheel", "rotational.Inertai", "'rotational.Inertia'")
     assert "did you mean" in line
 
 
-def test_unknown_component_type_unknown_module(tmp_path, capsys):
-    p = write(tmp_path, GOOD.replace('type = "rotational.Inertia"', 'type = "rotationl.Inertia"'))
+def test_unknown_component_type_unknown_module(write_model, capsys):
+    p = write_model(GOOD.replace('type = "rotational.Inertia"', 'type = "rotationl.Inertia"'))
     run_bad(capsys, p, "wheel", "rotationl.Inertia", "'rotational.Inertia'")
 
 
-def test_unknown_port_suggests(tmp_path, capsys):
-    p = write(tmp_path, GOOD.replace('"wheel.flange", "shaft.a"', '"wheel.flang", "shaft.a"'))
+def test_unknown_port_suggests(write_model, capsys):
+    p = write_model(GOOD.replace('"wheel.flange", "shaft.a"', '"wheel.flang", "shaft.a"'))
     line = run_bad(capsys, p, "wheel", "flang", "'flange'")
     assert "connection #1" in line
 
 
-def test_unknown_component_in_connection(tmp_path, capsys):
-    p = write(tmp_path, GOOD.replace('"wheel.flange", "shaft.a"', '"wheels.flange", "shaft.a"'))
+def test_unknown_component_in_connection(write_model, capsys):
+    p = write_model(GOOD.replace('"wheel.flange", "shaft.a"', '"wheels.flange", "shaft.a"'))
     run_bad(capsys, p, "wheels", "'wheel'")
 
 
-def test_ports_of_different_kinds(tmp_path, capsys):
+def test_ports_of_different_kinds(write_model, capsys):
     # join a rot port (wheel.flange) with trans ports
     text = GOOD.replace('ports = ["rod.b", "tground.flange"]', 'ports = ["rod.b", "tground.flange", "wheel.flange"]')
-    p = write(tmp_path, text)
+    p = write_model(text)
     line = run_bad(capsys, p, "different kinds", "wheel.flange", "rot", "trans")
     assert "rod.b" in line or "tground.flange" in line
 
 
-def test_unconnected_port(tmp_path, capsys):
-    p = write(tmp_path, GOOD.replace('[[connections]]\nports = ["rod.b", "tground.flange"]\n', ''))
+def test_unconnected_port(write_model, capsys):
+    p = write_model(GOOD.replace('[[connections]]\nports = ["rod.b", "tground.flange"]\n', ''))
     line = run_bad(capsys, p, "not connected")
     assert "rod.b" in line or "tground.flange" in line
 
 
-def test_unconnected_component(tmp_path, capsys):
-    p = write(tmp_path, GOOD + '\n[components.lonely]\ntype = "rotational.Inertia"\nJ = 1\n')
+def test_unconnected_component(write_model, capsys):
+    p = write_model(GOOD + '\n[components.lonely]\ntype = "rotational.Inertia"\nJ = 1\n')
     run_bad(capsys, p, "lonely", "lonely.flange", "not connected")
 
 
-def test_parameter_named_like_component(tmp_path, capsys):
-    p = write(tmp_path, GOOD.replace('J_W = "0.03 kg*m^2"', 'J_W = "0.03 kg*m^2"\nshaft = "5 kg"'))
+def test_parameter_named_like_component(write_model, capsys):
+    p = write_model(GOOD.replace('J_W = "0.03 kg*m^2"', 'J_W = "0.03 kg*m^2"\nshaft = "5 kg"'))
     run_bad(capsys, p, "shaft", "duplicate")
 
 
-def test_port_listed_twice_in_one_connection(tmp_path, capsys):
-    p = write(tmp_path, GOOD.replace('"wheel.flange", "shaft.a"', '"wheel.flange", "shaft.a", "wheel.flange"'))
+def test_port_listed_twice_in_one_connection(write_model, capsys):
+    p = write_model(GOOD.replace('"wheel.flange", "shaft.a"', '"wheel.flange", "shaft.a", "wheel.flange"'))
     run_bad(capsys, p, "wheel.flange", "twice")
 
 
-def test_missing_parameter(tmp_path, capsys):
-    p = write(tmp_path, GOOD.replace('k = "1000 N*m/rad"\n', ''))
+def test_missing_parameter(write_model, capsys):
+    p = write_model(GOOD.replace('k = "1000 N*m/rad"\n', ''))
     run_bad(capsys, p, "shaft", "missing parameter", "'k'")
 
 
-def test_unknown_parameter_suggests(tmp_path, capsys):
-    p = write(tmp_path, GOOD.replace('k = "1000 N*m/rad"', 'k = "1000 N*m/rad"\ndamping = 3'))
+def test_unknown_parameter_suggests(write_model, capsys):
+    p = write_model(GOOD.replace('k = "1000 N*m/rad"', 'k = "1000 N*m/rad"\ndamping = 3'))
     run_bad(capsys, p, "shaft", "unknown parameter", "'damping'")
-    p = write(tmp_path, GOOD.replace('k = "1000 N*m/rad"', 'kk = "1000 N*m/rad"'), "typo.toml")
+    p = write_model(GOOD.replace('k = "1000 N*m/rad"', 'kk = "1000 N*m/rad"'), "typo.toml")
     run_bad(capsys, p, "shaft", "'kk'", "did you mean 'k'")
 
 
-def test_unknown_parameter_case_typo_suggests(tmp_path, capsys):
-    p = write(tmp_path, GOOD.replace('J = "J_W"', 'j = "J_W"'), "typo.toml")
+def test_unknown_parameter_case_typo_suggests(write_model, capsys):
+    p = write_model(GOOD.replace('J = "J_W"', 'j = "J_W"'), "typo.toml")
     run_bad(capsys, p, "wheel", "'j'", "did you mean 'J'")
 
 
-def test_unknown_model_parameter_reference_suggests(tmp_path, capsys):
-    p = write(tmp_path, GOOD.replace('J = "J_W"', 'J = "J_WW"'))
+def test_unknown_model_parameter_reference_suggests(write_model, capsys):
+    p = write_model(GOOD.replace('J = "J_W"', 'J = "J_WW"'))
     run_bad(capsys, p, "wheel", "J_WW", "'J_W'")
 
 
-def test_wrong_dimension(tmp_path, capsys):
-    p = write(tmp_path, GOOD.replace('k = "1000 N*m/rad"', 'k = "1000 N/m"'))
+def test_wrong_dimension(write_model, capsys):
+    p = write_model(GOOD.replace('k = "1000 N*m/rad"', 'k = "1000 N/m"'))
     line = run_bad(capsys, p, "shaft", "'k'", "1000 N/m")
     assert "dimension" in line
 
 
-def test_wrong_dimension_via_model_parameter(tmp_path, capsys):
-    p = write(tmp_path, GOOD.replace('J_W = "0.03 kg*m^2"', 'J_W = "0.03 kg"'))
+def test_wrong_dimension_via_model_parameter(write_model, capsys):
+    p = write_model(GOOD.replace('J_W = "0.03 kg*m^2"', 'J_W = "0.03 kg"'))
     run_bad(capsys, p, "wheel", "J_W", "dimension")
 
 
-def test_unreadable_quantity(tmp_path, capsys):
-    p = write(tmp_path, GOOD.replace('k = "1e5 N/m"', 'k = "1e5 Nxyz/m"'))
+def test_unreadable_quantity(write_model, capsys):
+    p = write_model(GOOD.replace('k = "1e5 N/m"', 'k = "1e5 Nxyz/m"'))
     run_bad(capsys, p, "rod", "'k'")
 
 
 @pytest.mark.parametrize("value", ['"0 kg"', '"-4.5 kg"', "0", "-1"])
-def test_non_positive_mass(tmp_path, capsys, value):
-    p = write(tmp_path, GOOD.replace('m = "4.5 kg"', f"m = {value}"))
+def test_non_positive_mass(write_model, capsys, value):
+    p = write_model(GOOD.replace('m = "4.5 kg"', f"m = {value}"))
     run_bad(capsys, p, "rack", "'m'", "positive")
 
 
 @pytest.mark.parametrize("value", ['"0 kg*m^2"', '"-0.03 kg*m^2"'])
-def test_non_positive_inertia_via_model_parameter(tmp_path, capsys, value):
-    p = write(tmp_path, GOOD.replace('J_W = "0.03 kg*m^2"', f"J_W = {value}"))
+def test_non_positive_inertia_via_model_parameter(write_model, capsys, value):
+    p = write_model(GOOD.replace('J_W = "0.03 kg*m^2"', f"J_W = {value}"))
     run_bad(capsys, p, "wheel", "'J'", "positive")
 
 
-def test_negative_stiffness(tmp_path, capsys):
-    p = write(tmp_path, GOOD.replace('k = "1e5 N/m"', 'k = "-1e5 N/m"'))
+def test_negative_stiffness(write_model, capsys):
+    p = write_model(GOOD.replace('k = "1e5 N/m"', 'k = "-1e5 N/m"'))
     run_bad(capsys, p, "rod", "'k'", "negative")
 
 
-def test_no_dof(tmp_path, capsys):
-    p = write(tmp_path, """
+def test_no_dof(write_model, capsys):
+    p = write_model("""
         [components.s]
         type = "rotational.Spring"
         k = 100
@@ -222,8 +209,8 @@ def test_no_dof(tmp_path, capsys):
     assert "no inertia" in line or "degree of freedom" in line
 
 
-def test_all_inertias_fixed_no_dof(tmp_path, capsys):
-    p = write(tmp_path, """
+def test_all_inertias_fixed_no_dof(write_model, capsys):
+    p = write_model("""
         [components.w]
         type = "rotational.Inertia"
         J = 1
@@ -236,8 +223,8 @@ def test_all_inertias_fixed_no_dof(tmp_path, capsys):
     assert "degree of freedom" in line
 
 
-def test_massless_node_with_damper(tmp_path, capsys):
-    p = write(tmp_path, """
+def test_massless_node_with_damper(write_model, capsys):
+    p = write_model("""
         [components.a]
         type = "rotational.Inertia"
         J = 0.1
@@ -265,27 +252,27 @@ def test_nonexistent_file(tmp_path, capsys):
     run_bad(capsys, p, "no such model file")
 
 
-def test_no_components(tmp_path, capsys):
-    p = write(tmp_path, '[model]\nname = "empty"\n')
+def test_no_components(write_model, capsys):
+    p = write_model('[model]\nname = "empty"\n')
     run_bad(capsys, p, "components")
 
 
-def test_bad_expression_in_source(tmp_path, capsys):
-    p = write(tmp_path, GOOD + '\n[components.drv]\ntype = "rotational.TorqueSource"\ntau = "2 + foo*t"\n'
-              '\n[[connections]]\nports = ["drv.flange", "wheel.flange"]\n')
+def test_bad_expression_in_source(write_model, capsys):
+    p = write_model(GOOD + '\n[components.drv]\ntype = "rotational.TorqueSource"\ntau = "2 + foo*t"\n'
+                    '\n[[connections]]\nports = ["drv.flange", "wheel.flange"]\n')
     run_bad(capsys, p, "drv", "'tau'", "foo")
 
 
-def test_bad_expression_in_source_names_component(tmp_path, capsys):
+def test_bad_expression_in_source_names_component(write_model, capsys):
     """The message names the component, the parameter and the unknown name."""
-    p = write(tmp_path, GOOD + '\n[components.drv]\ntype = "rotational.TorqueSource"\ntau = "2 + foo*t"\n'
-              '\n[[connections]]\nports = ["drv.flange", "wheel.flange"]\n')
+    p = write_model(GOOD + '\n[components.drv]\ntype = "rotational.TorqueSource"\ntau = "2 + foo*t"\n'
+                    '\n[[connections]]\nports = ["drv.flange", "wheel.flange"]\n')
     assert main(["check", str(p)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("hpsnet: error: ") and "Traceback" not in err
     assert "drv" in err and "foo" in err and "'tau'" in err
 
 
-def test_unknown_section_suggests(tmp_path, capsys):
-    p = write(tmp_path, GOOD + '\n[parameter]\nx = 1\n')
+def test_unknown_section_suggests(write_model, capsys):
+    p = write_model(GOOD + '\n[parameter]\nx = 1\n')
     run_bad(capsys, p, "[parameter]", "'parameters'")

@@ -2,7 +2,6 @@
 ``python -m hpsnet``, ``modal --plot``."""
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -19,20 +18,8 @@ DOFS = ["steering_wheel", "column", "pinion", "housing", "rack", "wheel_L", "whe
         "tyre_L.patch", "tyre_R.patch", "hub_L", "hub_R", "body"]
 
 
-@pytest.fixture(autouse=True)
-def _cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("HPSNET_CACHE_DIR", str(tmp_path / "cache"))
-
-
-def run_json(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    assert code == 0, err
-    return json.loads(out)
-
-
-def test_matrices_json(capsys):
-    d = run_json(capsys, "matrices", str(MODEL), "--json")
+def test_matrices_json(run_cli):
+    d = run_cli.json("matrices", str(MODEL), "--json")
     assert set(d) == {"dofs", "M", "C", "K"}
     assert d["dofs"] == DOFS
     n = len(DOFS)
@@ -50,24 +37,24 @@ def test_matrices_json(capsys):
     assert C[i, i] == pytest.approx(25.0) and C[i, j] == pytest.approx(-25.0)
 
 
-def test_matrices_json_agrees_with_no_cache_and_table(capsys):
-    a = run_json(capsys, "matrices", str(MODEL), "--json")
-    b = run_json(capsys, "matrices", str(MODEL), "--json", "--no-cache")
+def test_matrices_json_agrees_with_no_cache_and_table(capsys, run_cli):
+    a = run_cli.json("matrices", str(MODEL), "--json")
+    b = run_cli.json("matrices", str(MODEL), "--json", "--no-cache")
     assert a == b
     assert main(["matrices", str(MODEL)]) == 0
     out = capsys.readouterr().out
     assert "12 DOFs" in out and "steering_wheel" in out
 
 
-def test_modal_json_details(capsys):
-    modes = run_json(capsys, "modal", str(MODEL), "--json", "--details")["modes"]
+def test_modal_json_details(run_cli):
+    modes = run_cli.json("modal", str(MODEL), "--json", "--details")["modes"]
     assert modes[0]["rigid"] is True and not any(m["rigid"] for m in modes[1:])
     for m in modes[1:]:
         assert m["damped_frequency_hz"] > 0 and len(m["eigenvalue"]) == 2
 
 
-def test_modal_json(capsys):
-    d = run_json(capsys, "modal", str(MODEL), "--json")
+def test_modal_json(run_cli):
+    d = run_cli.json("modal", str(MODEL), "--json")
     assert "modes" in d
     modes = d["modes"]
     assert len(modes) == len(DOFS)
@@ -119,8 +106,8 @@ def test_equations_latex(capsys):
         assert any(ln.rstrip().endswith("% " + d) for ln in body), d
 
 
-def test_sensitivity_json(capsys):
-    d = run_json(capsys, "sensitivity", str(MODEL), "--json")
+def test_sensitivity_json(capsys, run_cli):
+    d = run_cli.json("sensitivity", str(MODEL), "--json")
     assert set(d) >= {"parameters", "values", "modes"}
     assert len(d["modes"]) == len(DOFS)
     for m in d["modes"]:

@@ -247,15 +247,9 @@ ports = ["cyl.housing", "g4.flange"]
 """
 
 
-def _write(tmp_path, text, name="m.toml"):
-    p = tmp_path / name
-    p.write_text(text)
-    return p
-
-
-def test_symmetric_valve_operating_point(tmp_path):
+def test_symmetric_valve_operating_point(write_model):
     Q = 1.33e-4
-    path = _write(tmp_path, VALVE_MODEL.format(fluid=FLUID, Q=Q))
+    path = write_model(VALVE_MODEL.format(fluid=FLUID, Q=Q))
     op = operating_point(path, twist=0.0)
     A0 = 0.3e-3 * 2.5e-3 + 0.385e-3 * 8e-3
     dp = RHO / 2 * (Q / 2 / (0.7 * A0)) ** 2            # eq 3.20 with q = Q/2
@@ -269,14 +263,14 @@ def test_symmetric_valve_operating_point(tmp_path):
         assert 0.7 * A0 * np.sqrt(2 * dpi / RHO) == pytest.approx(Q / 2, rel=1e-5)  # area-curve rounding (phi_smooth) shifts A0 by ~1e-6
 
 
-def test_twisted_valve_loads_one_side(tmp_path):
-    path = _write(tmp_path, VALVE_MODEL.format(fluid=FLUID, Q=1.33e-4))
+def test_twisted_valve_loads_one_side(write_model):
+    path = write_model(VALVE_MODEL.format(fluid=FLUID, Q=1.33e-4))
     op = operating_point(path, twist=0.02)
     assert op["valve.A"] > op["valve.B"]          # P->A opens, A->T closes
     assert op["pump.out"] > op["valve.A"]
 
 
-def test_floating_hydraulic_node(tmp_path):
+def test_floating_hydraulic_node(write_model):
     text = f"""
 [model]
 name = "floating"
@@ -291,7 +285,7 @@ V = 1e-4
 ports = ["pump.out", "vol.port"]
 """
     with pytest.raises(ModelError, match=r"pump\.out.*no path to a pressure reference"):
-        operating_point(_write(tmp_path, text))
+        operating_point(write_model(text))
 
 
 PIPE_MODEL = """
@@ -315,28 +309,28 @@ ports = ["p1.b", "t2.port"]
 """
 
 
-def test_zero_radius_is_an_error(tmp_path):
+def test_zero_radius_is_an_error(write_model):
     with pytest.raises(ModelError, match=r"p1.*inner_radius.*positive"):
-        load(_write(tmp_path, PIPE_MODEL.format(fluid=FLUID, ri="0 m", e="1 mm")))
+        load(write_model(PIPE_MODEL.format(fluid=FLUID, ri="0 m", e="1 mm")))
 
 
-def test_negative_wall_thickness_is_an_error(tmp_path):
+def test_negative_wall_thickness_is_an_error(write_model):
     with pytest.raises(ModelError, match=r"p1.*wall_thickness.*positive"):
-        load(_write(tmp_path, PIPE_MODEL.format(fluid=FLUID, ri="4 mm", e="-1 mm")))
+        load(write_model(PIPE_MODEL.format(fluid=FLUID, ri="4 mm", e="-1 mm")))
 
 
-def test_fluid_table_supplies_properties(tmp_path):
-    m = load(_write(tmp_path, PIPE_MODEL.format(fluid=FLUID, ri="4 mm", e="1 mm")))
+def test_fluid_table_supplies_properties(write_model):
+    m = load(write_model(PIPE_MODEL.format(fluid=FLUID, ri="4 mm", e="1 mm")))
     assert m.params["p1"]["density"].symbol == "fluid.density"
     assert m.symbols["fluid.bulk_modulus"] == BETA
 
 
-def test_missing_fluid_property_names_it(tmp_path):
+def test_missing_fluid_property_names_it(write_model):
     with pytest.raises(ModelError, match=r"p1.*density.*\[fluid\]"):
-        load(_write(tmp_path, PIPE_MODEL.format(fluid="", ri="4 mm", e="1 mm")))
+        load(write_model(PIPE_MODEL.format(fluid="", ri="4 mm", e="1 mm")))
 
 
-def test_bad_option_value(tmp_path):
+def test_bad_option_value(write_model):
     text = VALVE_MODEL.format(fluid=FLUID, Q=1e-4).replace('[components.pump]', '[components.pump]\nboundary = "pressur"')
     with pytest.raises(ModelError, match=r"pump.*boundary.*'flow', 'pressure'"):
-        load(_write(tmp_path, text))
+        load(write_model(text))

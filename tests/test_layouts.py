@@ -1,8 +1,6 @@
 """Small new layouts against hand-built matrices."""
 from __future__ import annotations
 
-import textwrap
-
 import numpy as np
 import pytest
 import sympy as sp
@@ -12,12 +10,6 @@ from hpsnet.mechanics import assemble
 from hpsnet.modal import analyse
 from hpsnet.model import load
 from hpsnet.system import mechanical
-
-
-def write(tmp_path, text, name="m.toml"):
-    p = tmp_path / name
-    p.write_text(textwrap.dedent(text))
-    return p
 
 
 def both(path):
@@ -97,8 +89,8 @@ def chain_hand():
     return M, K
 
 
-def test_chain_with_transformers_symbolic(tmp_path):
-    p = write(tmp_path, CHAIN)
+def test_chain_with_transformers_symbolic(write_model):
+    p = write_model(CHAIN)
     s, cm = both(p)
     assert s.dofs == ["in1", "in2", "mass", "wheel"]
     assert cm.dofs == s.dofs
@@ -117,8 +109,8 @@ def test_chain_with_transformers_symbolic(tmp_path):
     assert sp.simplify(Kf[3, 3] - l**2 * k) == 0
 
 
-def test_chain_with_transformers_numeric(tmp_path):
-    p = write(tmp_path, CHAIN)
+def test_chain_with_transformers_numeric(write_model):
+    p = write_model(CHAIN)
     cm = mechanical(p, use_cache=False)
     M, K = chain_hand()
     vals = dict(zip(cm.names, cm.values))
@@ -130,11 +122,11 @@ def test_chain_with_transformers_numeric(tmp_path):
     assert np.all(Cf == 0)
 
 
-def test_chain_frequencies_against_hand_eigenproblem(tmp_path):
+def test_chain_frequencies_against_hand_eigenproblem(write_model):
     """(f) the chain's frequencies = eigenvalues of the hand matrices; one rigid mode."""
     import scipy.linalg as sla
 
-    p = write(tmp_path, CHAIN)
+    p = write_model(CHAIN)
     cm = mechanical(p, use_cache=False)
     M, K = chain_hand()
     vals = dict(zip(cm.names, cm.values))
@@ -148,10 +140,10 @@ def test_chain_frequencies_against_hand_eigenproblem(tmp_path):
     np.testing.assert_allclose(modes.frequencies_hz[1:], f_hand[1:], rtol=1e-9)
 
 
-def test_two_dof_rack_pinion_closed_form(tmp_path):
+def test_two_dof_rack_pinion_closed_form(write_model):
     """(f) inertia J - spring K_P - rack-pinion N - mass m: ω² = K_P (1/J + 1/(m N²))."""
     J, KP, N, m = 0.01, 5e3, 0.007, 2.5
-    p = write(tmp_path, f"""
+    p = write_model(f"""
         [components.pin]
         type = "rotational.Inertia"
         J = {J}
@@ -179,10 +171,10 @@ def test_two_dof_rack_pinion_closed_form(tmp_path):
     assert f[1] == pytest.approx(w / (2 * np.pi), rel=1e-10)
 
 
-def test_grounded_two_dof_closed_form(tmp_path):
+def test_grounded_two_dof_closed_form(write_model):
     """(f) fixed - k1 - J1 - k2 - J2 (free end): classic 2-DOF closed form."""
     J1, J2, k1, k2 = 0.3, 0.1, 400.0, 250.0
-    p = write(tmp_path, f"""
+    p = write_model(f"""
         [components.g]
         type = "rotational.Fixed"
         [components.a]
@@ -248,8 +240,8 @@ ports = ["kG.b", "ground.flange"]
 """
 
 
-def test_branched_tree(tmp_path):
-    p = write(tmp_path, TREE)
+def test_branched_tree(write_model):
+    p = write_model(TREE)
     s, cm = both(p)
     assert cm.dofs == ["hub", "A", "B"]
     M, C, K = cm.matrices()
@@ -263,10 +255,10 @@ def test_branched_tree(tmp_path):
     assert not modes.rigid.any()
 
 
-def test_tree_with_grounded_inertia_loses_that_dof(tmp_path):
+def test_tree_with_grounded_inertia_loses_that_dof(write_model):
     """An inertia on a Fixed node is not a DOF."""
-    p = write(tmp_path, TREE.replace('ports = ["kB.b", "B.flange"]', 'ports = ["kB.b", "B.flange", "g2.flange"]')
-              + '\n[components.g2]\ntype = "rotational.Fixed"\n')
+    p = write_model(TREE.replace('ports = ["kB.b", "B.flange"]', 'ports = ["kB.b", "B.flange", "g2.flange"]')
+                    + '\n[components.g2]\ntype = "rotational.Fixed"\n')
     cm = mechanical(p, use_cache=False)
     assert cm.dofs == ["hub", "A"]
     M, C, K = cm.matrices()
@@ -313,8 +305,8 @@ ports = ["kt2.b", "m3.flange"]
 """
 
 
-def test_two_clusters_block_diagonal(tmp_path):
-    p = write(tmp_path, CLUSTERS)
+def test_two_clusters_block_diagonal(write_model):
+    p = write_model(CLUSTERS)
     cm = mechanical(p, use_cache=False)
     assert cm.dofs == ["r1", "m1", "r2", "m2", "m3"]
     assert cm.kinds == ["rot", "trans", "rot", "trans", "trans"]
@@ -334,9 +326,9 @@ def test_two_clusters_block_diagonal(tmp_path):
     assert np.any(np.isclose(modes.frequencies_hz, f_rot, rtol=1e-10))
 
 
-def test_two_clusters_one_grounded(tmp_path):
-    p = write(tmp_path, CLUSTERS.replace('ports = ["kt2.b", "m3.flange"]', 'ports = ["kt2.b", "m3.flange", "gt.flange"]')
-              + '\n[components.gt]\ntype = "translational.Fixed"\n')
+def test_two_clusters_one_grounded(write_model):
+    p = write_model(CLUSTERS.replace('ports = ["kt2.b", "m3.flange"]', 'ports = ["kt2.b", "m3.flange", "gt.flange"]')
+                    + '\n[components.gt]\ntype = "translational.Fixed"\n')
     cm = mechanical(p, use_cache=False)
     assert "m3" not in cm.dofs
     modes = analyse(*cm.matrices(), cm.dofs)
@@ -370,8 +362,8 @@ ports = ["k2.b", "b.flange"]
 """
 
 
-def test_massless_node_condensed(tmp_path):
-    p = write(tmp_path, series())
+def test_massless_node_condensed(write_model):
+    p = write_model(series())
     s, cm = both(p)
     assert cm.dofs == ["a", "b"]
     assert len(cm.condensed) == 1 and "k1.b" in cm.condensed[0]
@@ -388,8 +380,8 @@ def test_massless_node_condensed(tmp_path):
     assert dK[j, 0, 0] == pytest.approx((600 / 900) ** 2, rel=1e-12)
 
 
-def test_massless_node_with_damper_rejected(tmp_path):
-    p = write(tmp_path, series(d=2.0))
+def test_massless_node_with_damper_rejected(write_model):
+    p = write_model(series(d=2.0))
     with pytest.raises(ModelError) as ei:
         mechanical(p, use_cache=False)
     msg = str(ei.value)
@@ -467,9 +459,9 @@ def base_text(**kw):
     return BASE.format(**d)
 
 
-def test_friction_and_sources_do_not_change_matrices(tmp_path):
-    p0 = write(tmp_path, base_text(), "plain.toml")
-    p1 = write(tmp_path, base_text(
+def test_friction_and_sources_do_not_change_matrices(write_model):
+    p0 = write_model(base_text(), "plain.toml")
+    p1 = write_model(base_text(
         tyre_extra='T_ground = "40 N*m"', extra=EXTRA,
         a_extra=', "rfric.a", "driver.flange"', b_extra=', "rfric.b"',
         hub_extra=', "tfric.a", "push.flange"', m1_extra=', "tfric.b"'), "friction.toml")
@@ -496,9 +488,9 @@ def test_friction_and_sources_do_not_change_matrices(tmp_path):
     np.testing.assert_array_equal(f0, f1)
 
 
-def test_speed_source_prescribes_its_node(tmp_path):
-    p = write(tmp_path, base_text(extra='[components.drive]\ntype = "rotational.SpeedSource"\nomega = "0.2"\n',
-                                  a_extra=', "drive.flange"'))
+def test_speed_source_prescribes_its_node(write_model):
+    p = write_model(base_text(extra='[components.drive]\ntype = "rotational.SpeedSource"\nomega = "0.2"\n',
+                              a_extra=', "drive.flange"'))
     s = assemble(load(p))
     cm = mechanical(p, use_cache=False)
     assert "a" not in cm.dofs and "a" not in s.dofs
@@ -514,13 +506,12 @@ def test_speed_source_prescribes_its_node(tmp_path):
     assert sp.simplify(xa - sp.Rational(1, 5) * s.t) == 0
 
 
-def test_sources_alone_validate_via_check(tmp_path, capsys, monkeypatch):
+def test_sources_alone_validate_via_check(write_model, capsys):
     from hpsnet.cli import main
 
-    monkeypatch.setenv("HPSNET_CACHE_DIR", str(tmp_path / "cache"))
-    p = write(tmp_path, base_text(tyre_extra='T_ground = "40 N*m"', extra=EXTRA,
-                                  a_extra=', "rfric.a", "driver.flange"', b_extra=', "rfric.b"',
-                                  hub_extra=', "tfric.a", "push.flange"', m1_extra=', "tfric.b"'))
+    p = write_model(base_text(tyre_extra='T_ground = "40 N*m"', extra=EXTRA,
+                              a_extra=', "rfric.a", "driver.flange"', b_extra=', "rfric.b"',
+                              hub_extra=', "tfric.a", "push.flange"', m1_extra=', "tfric.b"'))
     assert main(["check", str(p)]) == 0
     out = capsys.readouterr().out
     assert "OK" in out and "6 DOFs" in out

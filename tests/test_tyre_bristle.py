@@ -58,16 +58,9 @@ set = {{ "driver.omega" = "Piecewise(({OMEGA}, t < {T_REV}), (-{OMEGA}, True))" 
 """
 
 
-@pytest.fixture(autouse=True)
-def _cache(tmp_path, monkeypatch):
-    monkeypatch.setenv("HPSNET_CACHE_DIR", str(tmp_path / "cache"))
-
-
 @pytest.fixture
-def path(tmp_path):
-    p = tmp_path / "bristle.toml"
-    p.write_text(MODEL)
-    return str(p)
+def path(write_model):
+    return str(write_model(MODEL, "bristle.toml"))
 
 
 def test_build_up_follows_the_closed_form(path):
