@@ -8,8 +8,13 @@ absolute times are context.  Keys (``--json``):
   imports included, interpreter start excluded); ``warm_s`` -- a fresh process
   whose derivation is read from the cache (imports of hpsnet/numpy included).
 * ``modal_s``: one undamped + damped modal analysis of the compiled matrices.
-* ``matrices``: µs per evaluation of M, C, K -- generated code vs the
-  hand-written numpy builder in ``benchmarks/hand_hps_typical.py``.
+* ``matrices``: µs per evaluation of M, C, K -- generated code vs a hand-written
+  numpy builder a plugin registers (``BENCHMARKS["matrices"]``, :mod:`hpsnet.plugins`; the
+  steering layer's ``steering/baselines/hand_hps_typical.py``), when one fits the model.
+* ``study``: the study engine (:mod:`hpsnet.study.bench`, on the bundled hps_typical and
+  hps_kinematic whatever ``--model`` says) -- ``modal_per_s`` (modal samples per second on one
+  worker after compilation), ``speedup_2v1`` (a 16-sample rate_3 study on 2 local workers vs 1),
+  ``dask_overhead`` (the same on a 2-worker dask cluster on 127.0.0.1 vs the local pool, − 1).
 
 Later analyses add their own keys.
 """
@@ -60,6 +65,7 @@ def _best(fn, repeat: int, number: int) -> float:
 
 def run(args, progress=None) -> dict:
     from .modal import analyse
+    from .plugins import baseline
     from .report import table
     from .system import mechanical
 
@@ -84,17 +90,9 @@ def run(args, progress=None) -> dict:
     res["modal_s"] = _best(lambda: analyse(M, C, K, cm.dofs), repeat, 20)
 
     say("matrix evaluation: generated vs hand-written")
-    sys.path.insert(0, str(ROOT))
-    try:
-        from benchmarks.hand_hps_typical import make_builder
-    finally:
-        sys.path.pop(0)
     p = cm.param_vector()
     gen = lambda: cm.matrices(p)  # noqa: E731
-    try:
-        hand_build = make_builder(cm.names)
-    except ValueError:
-        hand_build = None
+    hand_build = baseline("matrices", cm.names)        # a plugin's hand-written builder, if one fits the model
     if hand_build is not None:
         Mh, Ch, Kh = hand_build(p)
         agree = max(float(np.max(np.abs(a - b)) / max(1.0, float(np.max(np.abs(b))))) for a, b in ((M, Mh), (C, Ch), (K, Kh)))
@@ -126,11 +124,8 @@ def run(args, progress=None) -> dict:
 
 def _extra_benches():
     """Benchmarks contributed by other analyses (frequency domain, time domain)."""
-    hooks = []
-    for modname in ("hpsnet.bench_roots", "hpsnet.bench_time"):
-        try:
-            mod = __import__(modname, fromlist=["bench"])
-        except ImportError:
-            continue
-        hooks.append(mod.bench)
-    return hooks
+    from .bench_roots import bench as bench_roots
+    from .bench_time import bench as bench_time
+    from .study.bench import bench as bench_study
+
+    return [bench_roots, bench_time, bench_study]

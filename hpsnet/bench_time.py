@@ -3,16 +3,18 @@
 On the benchmark model's scenario ``rate_3`` (steering wheel at 3 rad/s, pump ripple on):
 
 * ``rhs``: µs per right-hand-side evaluation f(t, y) -- the generated code
-  (:meth:`hpsnet.timedomain.Problem.rhs`) vs the hand-written numpy right-hand side
-  of ``benchmarks/hand_rhs_hps.py`` (same state, same parameters; ``max_rel_diff``
-  is their largest relative difference there);
+  (:meth:`hpsnet.timedomain.problem.Problem.rhs`) vs a hand-written numpy right-hand side a
+  plugin registers (``BENCHMARKS["rhs"]``, :mod:`hpsnet.plugins`; the steering layer's
+  ``steering/baselines/hand_rhs_hps.py``) when one fits the model (same state, same
+  parameters; ``max_rel_diff`` is their largest relative difference there);
 * ``simulate``: ``stiff_s`` -- wall time of the whole 2 s run with the default stiff
   solver and the analytic Jacobian (compiled system from the cache, output sampling
   included); ``rk4_s`` -- fixed-step classical RK4 at h = 1e-5 s (the thesis-style
   step) on the same model, timed on the first ``RK4_SPAN`` s and scaled to the full
   span (stated in the output); ``max_dev_rel`` -- the largest deviation between the
-  two over that same first span, relative to each signal's range there, over
-  twist_angle, boost_force, cylinder_pressure and every DOF (``worst`` names it).
+  two over that same first span, relative to each signal's range there, over the signals a
+  plugin names (``BENCHMARKS["time_signals"]``; else the scenario's declared signals) and
+  every DOF (``worst`` names it).
 
   RK4 at the thesis's 1e-5 s is UNSTABLE on this model: the valve-node pressures decay
   at ~6e5 1/s and RK4's real stability interval is |h·λ| ≤ 2.785.  So ``rk4_s`` and
@@ -21,7 +23,6 @@ On the benchmark model's scenario ``rate_3`` (steering wheel at 3 rad/s, pump ri
 """
 from __future__ import annotations
 
-import sys
 import time
 import timeit
 
@@ -30,7 +31,6 @@ import numpy as np
 SCENARIO = "rate_3"
 RK4_STEP = 1e-5
 RK4_SPAN = 0.2
-SIGNALS = ("twist_angle", "boost_force", "cylinder_pressure")
 
 
 def _best(fn, repeat: int, number: int) -> float:
@@ -56,7 +56,8 @@ def max_dev_rel(a, b, names) -> tuple[float, str]:
 
 def bench(res: dict, model, repeat: int, say) -> None:
     from . import timedomain as td
-    from .bench import ROOT
+    from .plugins import baseline, benchmarks
+    from .timedomain.initial import state_scales
 
     say(f"time domain: compiling {SCENARIO}")
     try:
@@ -68,20 +69,12 @@ def bench(res: dict, model, repeat: int, say) -> None:
     prob = ct.problem()
     y0 = td.initial_state(prob, sc)
     rng = np.random.default_rng(0)
-    y = y0 + 0.1 * td._scales(ct, y0) * rng.standard_normal(y0.size)
+    y = y0 + 0.1 * state_scales(ct, y0) * rng.standard_normal(y0.size)
     t = 0.123
 
     # ---- right-hand side: generated vs hand-written
-    sys.path.insert(0, str(ROOT))
-    try:
-        from benchmarks.hand_rhs_hps import make_rhs
-    finally:
-        sys.path.pop(0)
     rhs_row = None
-    try:
-        hand = make_rhs(ct.params, ct.states, prob.p)
-    except (KeyError, ValueError):
-        hand = None
+    hand = baseline("rhs", ct.params, ct.states, prob.p)      # a plugin's hand-written f(t, y), if one fits
     n_calls = 3000
     g_us = _best(lambda: prob.rhs(t, y), repeat, n_calls) * 1e6
     rhs = {"generated_us": g_us, "hand_us": None}
@@ -105,7 +98,8 @@ def bench(res: dict, model, repeat: int, say) -> None:
     import copy
 
     span = min(RK4_SPAN, sc.t_end)
-    names = list(SIGNALS) + list(ct.dofs)
+    named = [v for _, v in benchmarks("time_signals")]
+    names = list(named[0] if named else sc.signals) + list(ct.dofs)
 
     def rk4(h):
         sc_rk = copy.copy(sc)

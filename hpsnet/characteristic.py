@@ -4,13 +4,17 @@ A provider gives, for 1-D arrays of complex s, the characteristic matrix
 ``T(s, p=None)`` whose determinant vanishes at the system's eigenvalues,
 ``dT(s, p=None)`` = ∂T/∂s, ``dT_dp(s, p=None, only=None)`` = ∂T/∂p_j, the
 parameter ``names``/``values``, the ``unknowns`` and which of them are
-``mechanical`` DOFs.  Three exist:
+``mechanical`` DOFs.  The built-in form:
 
 * ``network``  -- the physically consistent coupled problem from the graph
-  (:mod:`hpsnet.frequency`), the default;
-* ``hydraulic`` -- the same network with the mechanical DOFs held fixed (the
-  thesis's G(s), Table 5.1);
-* ``thesis``   -- J(λ) − λI of eq 5.32 with S1–S4 (:mod:`hpsnet.thesis`).
+  (:mod:`hpsnet.frequency`), the default; with ``subsystem="hydraulic"`` the same
+  network with the mechanical DOFs held fixed.
+
+Plugins add forms (``FORMS`` of an ``hpsnet.plugins`` entry point, :mod:`hpsnet.plugins`),
+e.g. an application's published form of the coupled problem.
+
+The operating point is fixed by the model's operating inputs (:mod:`hpsnet.inputs`): its
+``[analysis.operating_point]`` table, overridden by ``inputs``.
 """
 from __future__ import annotations
 
@@ -59,42 +63,45 @@ class NetworkProvider:
 
 
 def default_inputs(path) -> dict:
-    """Operating inputs declared by the model file: ``[analysis.operating_point] twist = "0.5 deg"``."""
-    import tomllib
+    """The operating inputs of a model (file path or loaded Model) in SI: its
+    ``[analysis.operating_point]`` table, each value in the unit of the declared input's port
+    kind (``twist = "0.5 deg"`` on a valve's rotational ports -> rad); an undeclared name is an error."""
+    from .inputs import from_model
+    from .model import as_model
 
-    from .units import to_si
-
-    try:
-        raw = tomllib.loads(open(path, encoding="utf-8").read())
-    except (OSError, tomllib.TOMLDecodeError):
-        return {}      # the loader reports these properly
-    table = (raw.get("analysis") or {}).get("operating_point") or {}
-    if not isinstance(table, dict):
-        raise ModelError("[analysis.operating_point] must be a table of inputs, e.g. twist = \"0.5 deg\"", file=str(path))
-    out = {}
-    for k, v in table.items():
-        try:
-            out[k] = to_si(v, "rad" if k == "twist" else "", what=f"[analysis.operating_point] {k}")
-        except ModelError as exc:
-            raise exc.located(file=str(path))
-    return out
+    return from_model(as_model(path))
 
 
-def provider(path, *, form: str = "network", subsystem: str = "coupled", twist=None, thesis_opts=None, use_cache=True,
-             reduction=None):
-    """The provider for a model file (operating inputs from the file unless given)."""
-    if twist is None:
-        twist = default_inputs(path).get("twist")
-    if form not in ("network", "thesis"):
-        raise ModelError(f"unknown form {form!r}; use 'network' or 'thesis'", file=str(path))
-    if subsystem not in ("coupled", "hydraulic"):
-        raise ModelError(f"unknown subsystem {subsystem!r}; use 'coupled' or 'hydraulic'", file=str(path))
-    if form == "thesis":
-        if subsystem == "hydraulic":
-            raise ModelError("the thesis form is the coupled system; for the hydraulic subsystem use --form network --subsystem hydraulic", file=str(path))
-        from .thesis import thesis_form
-
-        return thesis_form(path, thesis_opts, twist=twist, use_cache=use_cache)
+def network_form(model, *, subsystem="coupled", inputs=None, options=None, use_cache=True, reduction=None):
+    """The built-in ``network`` form (``options``: none)."""
     from .frequency import network
 
-    return NetworkProvider(network(path, subsystem, twist=twist, use_cache=use_cache, reduction=reduction))
+    return NetworkProvider(network(model, subsystem, inputs, use_cache=use_cache, reduction=reduction))
+
+
+def forms() -> dict:
+    """``{name: factory}`` of the built-in form and the plugins' forms."""
+    from .plugins import forms as plugin_forms
+
+    return {"network": network_form, **{k: f for k, (_, f) in plugin_forms().items()}}
+
+
+def provider(path, *, form: str = "network", subsystem: str = "coupled", inputs: dict | None = None, options=None,
+             use_cache=True, reduction=None):
+    """The provider of a model (file path or loaded Model) in ``form``.
+
+    ``inputs``: operating inputs ``{name: SI value}`` over the model's ``[analysis.operating_point]``;
+    ``options``: the form's options (a plugin form reads its own; on the command line, the parsed arguments).
+    """
+    from .inputs import resolve
+    from .model import as_model
+
+    model = as_model(path)
+    given = {**default_inputs(model), **resolve(model, inputs, origin="inputs")}
+    factories = {"network": network_form} if form == "network" else forms()
+    if form not in factories:
+        raise ModelError(f"unknown form {form!r}; forms: {', '.join(factories)}", file=model.file)
+    if subsystem not in ("coupled", "hydraulic"):
+        raise ModelError(f"unknown subsystem {subsystem!r}; use 'coupled' or 'hydraulic'", file=model.file)
+    return factories[form](model, subsystem=subsystem, inputs=given, options=options, use_cache=use_cache,
+                           reduction=reduction)

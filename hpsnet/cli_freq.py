@@ -1,10 +1,11 @@
-"""Frequency-domain subcommands: roots, shape, sweep, coupling."""
+"""Frequency-domain subcommands: roots, shape, sweep (forms: the built-in network, and plugins')."""
 from __future__ import annotations
 
 import sys
 
 import numpy as np
 
+from . import cli_common
 from .errors import ModelError
 from .report import dump_json, table
 
@@ -17,19 +18,13 @@ def _say(args):
     return lambda m: print(f"[hpsnet] {m}", file=sys.stderr, flush=True)
 
 
-def _opts(args):
-    from .thesis import ThesisOptions
-
-    return ThesisOptions(s1=args.s1, s2=args.s2, c1=args.c1, pu_row=not args.no_pu_row)
-
-
 def _provider(args):
     from .characteristic import provider
+    from .model import as_model
 
-    if args.form == "thesis" and args.reduce:
-        raise ModelError("the thesis form applies the reduction named in [analysis.thesis_form]; --reduce is for the network form")
-    return provider(args.file, form=args.form, subsystem=getattr(args, "subsystem", "coupled"), twist=args.twist,
-                    thesis_opts=_opts(args), use_cache=not args.no_cache, reduction=args.reduce)
+    model = as_model(args.file)
+    return provider(model, form=args.form, subsystem=getattr(args, "subsystem", "coupled"), inputs=cli_common.inputs(args, model),
+                    options=args, use_cache=not args.no_cache, reduction=args.reduce)
 
 
 def _rect(args):
@@ -213,43 +208,11 @@ def cmd_sweep(args) -> int:
     return 0
 
 
-# --------------------------------------------------------------------------- coupling
-def cmd_coupling(args) -> int:
-    import sympy as sp
-
-    from .thesis import thesis_form
-
-    tf = thesis_form(args.file, _opts(args), use_cache=not args.no_cache)
-    blocks, defs, zdefs = tf.symbolic_blocks()
-    pr = sp.latex if args.latex else sp.sstr      # one line per definition (pretty-printing misaligns multi-line ones)
-    if args.json:
-        dump_json({k: [[str(e) for e in row] for row in v.tolist()] for k, v in blocks.items()} | {"definitions": {str(k): str(v) for k, v in defs.items()}})
-        return 0
-    print(f"# {args.file}: coupling blocks of the thesis form (eq 5.32); DOFs: {', '.join(tf.dofs)}")
-    print(f"# options: s1={tf.opts.s1}, s2={tf.opts.s2}, c1={tf.opts.c1}, P_U row {'kept' if tf.opts.pu_row else 'dropped'}")
-    for k, v in blocks.items():
-        print(f"\n{k} =")
-        print(sp.latex(v) if args.latex else sp.pretty(v, use_unicode=True, wrap_line=False))
-    print("\nwhere")
-    for k, v in defs.items():
-        print(f"  {pr(k)} = {pr(v)}" if not args.latex else f"  {sp.latex(k)} = {sp.latex(v)}")
-    for k, v in zdefs.items():
-        print(f"  {pr(k)} = {pr(v)}" if not args.latex else f"  {sp.latex(k)} = {sp.latex(v)}")
-    print("and T = [[T11, T12], [T21, T22]] is the transfer matrix of the hydraulic chain between "
-          f"the pump and the chamber (eq 5.14), computed from the network at each λ.")
-    return 0
-
-
 def register(add) -> None:
-    def common(p, form=True):
-        p.add_argument("--twist", type=float, default=None, help="valve twist at the operating point [rad] (default: the file's, else 0)")
+    def common(p):
+        cli_common.add_inputs(p)
         p.add_argument("--reduce", metavar="NAME", default=None, help="analyse the model as reduced by [analysis.reductions.NAME]")
-        if form:
-            p.add_argument("--form", choices=("network", "thesis"), default="network", help="network (default, physically consistent) or thesis (eq 5.32)")
-        p.add_argument("--s1", choices=("mass", "literal"), default="mass", help="thesis form: M^-1 on S1 (units) or as printed")
-        p.add_argument("--s2", choices=("rod", "relative"), default="rod", help="thesis form: S2 on the rack velocity (printed) or rack - housing")
-        p.add_argument("--c1", choices=("5.24", "list"), default="5.24", help="thesis form: C1 from eq 5.24 or from the list after 5.31")
-        p.add_argument("--no-pu-row", action="store_true", help="thesis form: drop the spurious P_U state (slip 8)")
+        cli_common.add_form(p)      # plugins add their forms' options (hpsnet.plugins)
         p.add_argument("--progress", action="store_true", help="progress on stderr even with --json")
 
     p = add("roots", cmd_roots, "certified roots of the characteristic function in a rectangle of the complex plane")
@@ -270,6 +233,3 @@ def register(add) -> None:
     p.add_argument("--re", nargs=2, type=float, default=(-200.0, 1.0), metavar=("MIN", "MAX"))
     p.add_argument("--im", nargs=2, type=float, default=(1.0, 3500.0), metavar=("MIN", "MAX"))
     common(p)
-    p = add("coupling", cmd_coupling, "the coupling blocks S1-S4 of the thesis form, symbolically")
-    p.add_argument("--latex", action="store_true")
-    common(p, form=False)

@@ -234,7 +234,7 @@ def test_dT_dp_follows_the_operating_point(chains):
 
 @pytest.fixture(scope="module")
 def demo():
-    return {sub: network(DEMO, subsystem=sub, twist=0.0) for sub in ("hydraulic", "coupled")}
+    return {sub: network(DEMO, subsystem=sub, inputs={"twist": 0.0}) for sub in ("hydraulic", "coupled")}
 
 
 def test_demo_network_structure(demo):
@@ -260,9 +260,9 @@ def test_flow_gain_switch_changes_only_coupled(tmp_path):
     p = tmp_path / "nofg.toml"
     p.write_text(text)
     s = np.array([5 + 300j, -10 + 1200j])
-    a, b = network(DEMO, "hydraulic", twist=0.01), network(p, "hydraulic", twist=0.01)
+    a, b = network(DEMO, "hydraulic", {"twist": 0.01}), network(p, "hydraulic", {"twist": 0.01})
     da, db = np.linalg.det(a.T_raw(s)), np.linalg.det(b.T_raw(s))
     assert np.allclose(da, db, rtol=1e-10, atol=0)
-    a, b = network(DEMO, "coupled", twist=0.01), network(p, "coupled", twist=0.01)
+    a, b = network(DEMO, "coupled", {"twist": 0.01}), network(p, "coupled", {"twist": 0.01})
     da, db = np.linalg.det(a.T_raw(s)), np.linalg.det(b.T_raw(s))
     assert np.all(np.abs(da - db) > 1e-2 * np.abs(da))

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 
 from hpsnet import linearise as L
-from hpsnet.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "models" / "hps_hydraulic_demo.toml"
@@ -33,22 +32,14 @@ set = { "driver.tau" = "1.0" }
 @pytest.fixture(scope="module")
 def env(tmp_path_factory):
     d = tmp_path_factory.mktemp("lin")
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("HPSNET_CACHE_DIR", str(d / "cache"))
-        txt = DEMO.read_text()
-        # a driver torque source on the steering wheel so that a scenario can load it
-        txt = txt.replace('ports = ["steering_wheel.flange", "torsion_bar.a", "valve.spool"]',
-                          'ports = ["steering_wheel.flange", "torsion_bar.a", "valve.spool", "driver.flange"]')
-        txt += '\n[components.driver]\ntype = "rotational.TorqueSource"\ntau = "0"\n' + EXTRA
-        p = d / "demo.toml"
-        p.write_text(txt)
-        yield {"dir": d, "model": str(p)}
-
-
-def _run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
+    txt = DEMO.read_text()
+    # a driver torque source on the steering wheel so that a scenario can load it
+    txt = txt.replace('ports = ["steering_wheel.flange", "torsion_bar.a", "valve.spool"]',
+                      'ports = ["steering_wheel.flange", "torsion_bar.a", "valve.spool", "driver.flange"]')
+    txt += '\n[components.driver]\ntype = "rotational.TorqueSource"\ntau = "0"\n' + EXTRA
+    p = d / "demo.toml"
+    p.write_text(txt)
+    return {"dir": d, "model": str(p)}
 
 
 # ------------------------------------------------------------------------ eigen helpers
@@ -66,13 +57,12 @@ def test_modes_and_band_max_of_a_known_matrix():
 
 
 # ------------------------------------------------------------------------ the cross-check
-def test_linearised_eigenvalues_match_network_roots_finely_segmented(tmp_path, monkeypatch):
+def test_linearised_eigenvalues_match_network_roots_finely_segmented(tmp_path):
     """demo model, pipes in 24 segments: eigenvalues of the time-domain Jacobian at a static point
     equal the certified roots of the exact (distributed-pipe) network form to < 1 %."""
     from hpsnet.cli_freq import search
     from hpsnet.frequency import network
 
-    monkeypatch.setenv("HPSNET_CACHE_DIR", str(tmp_path / "cache"))
     txt = re.sub(r'(type = "hydraulic.Pipe"\n)', r'\1n_segments = 24\n', DEMO.read_text())
     p = tmp_path / "demo24.toml"
     p.write_text(txt)
@@ -82,7 +72,7 @@ def test_linearised_eigenvalues_match_network_roots_finely_segmented(tmp_path, m
     y = L.static_state(prob, imap, phi)
     lam = L.eigenvalues(prob.jac(0.0, y))
     rect = (-600.0, 10.0, 1.0, 3000.0)
-    cn = network(str(p), "coupled", twist=phi)
+    cn = network(str(p), "coupled", {"twist": phi})
     roots = search(cn, rect).roots
     assert len(roots) >= 4
     inside = lam[(lam.real > rect[0]) & (lam.real < rect[1]) & (lam.imag > rect[2]) & (lam.imag < rect[3])]
@@ -97,9 +87,9 @@ def test_linearised_eigenvalues_match_network_roots_finely_segmented(tmp_path, m
 
 
 # ------------------------------------------------------------------------ valve
-def test_valve_json_contract(env, capsys, tmp_path):
+def test_valve_json_contract(env, run_cli, tmp_path):
     png = tmp_path / "valve.png"
-    code, out, _ = _run(capsys, "valve", env["model"], "--points", 9, "--twist-max", "3deg", "--json", "--plot", png)
+    code, out, _ = run_cli("valve", env["model"], "--points", 9, "--twist-max", "3deg", "--json", "--plot", png)
     assert code == 0
     d = json.loads(out)
     assert set(d) >= {"model", "twist_rad", "twist_deg", "signals", "pressures", "boost_curve", "missing"}
@@ -117,18 +107,18 @@ def test_valve_json_contract(env, capsys, tmp_path):
     assert png.exists() and png.stat().st_size > 1000
 
 
-def test_valve_bad_input(env, capsys):
-    code, _, err = _run(capsys, "valve", env["model"], "--twist-max", "0")
+def test_valve_bad_input(env, run_cli):
+    code, _, err = run_cli("valve", env["model"], "--twist-max", "0")
     assert code == 2 and "--twist-max" in err
-    code, _, err = _run(capsys, "valve", env["model"], "--points", 1)
+    code, _, err = run_cli("valve", env["model"], "--points", 1)
     assert code == 2 and "--points" in err
-    code, _, err = _run(capsys, "valve", env["model"], "--twist-max", "3 kg")
+    code, _, err = run_cli("valve", env["model"], "--twist-max", "3 kg")
     assert code == 2
 
 
 # ------------------------------------------------------------------------ linearise / stability
-def test_linearise_static_and_simulated(env, capsys):
-    code, out, _ = _run(capsys, "linearise", env["model"], "--twist", "0.01", "--json")
+def test_linearise_static_and_simulated(env, run_cli):
+    code, out, _ = run_cli("linearise", env["model"], "--twist", "0.01", "--json")
     assert code == 0
     d = json.loads(out)
     assert set(d) >= {"model", "at", "t", "n_states", "eigenvalues", "unstable", "signals", "band_max"}
@@ -137,25 +127,25 @@ def test_linearise_static_and_simulated(env, capsys):
     assert [r["frequency_hz"] for r in ev] == sorted(r["frequency_hz"] for r in ev)
     assert d["signals"]["steering_torque"] == pytest.approx(0.95)
     # from a simulation: the state at t = 0 of scenario hold is the steady start (twist 0)
-    code, out, _ = _run(capsys, "linearise", env["model"], "--scenario", "hold", "--at", 0.02, "--json", "--states")
+    code, out, _ = run_cli("linearise", env["model"], "--scenario", "hold", "--at", 0.02, "--json", "--states")
     assert code == 0
     d2 = json.loads(out)
     assert d2["t"] == pytest.approx(0.02) and d2["states"] and len(d2["states"]) == d2["n_states"]
     assert d2["signals"]["twist_angle"] > 0          # the torque twisted the bar
 
 
-def test_linearise_bad_input(env, capsys):
-    code, _, err = _run(capsys, "linearise", env["model"], "--at", 0.1)
+def test_linearise_bad_input(env, run_cli):
+    code, _, err = run_cli("linearise", env["model"], "--at", 0.1)
     assert code == 2 and "--scenario" in err
-    code, _, err = _run(capsys, "linearise", env["model"], "--scenario", "nope", "--at", 0.1)
+    code, _, err = run_cli("linearise", env["model"], "--scenario", "nope", "--at", 0.1)
     assert code == 2 and "unknown scenario" in err
-    code, _, err = _run(capsys, "linearise", env["model"], "--scenario", "hold", "--at", -1)
+    code, _, err = run_cli("linearise", env["model"], "--scenario", "hold", "--at", -1)
     assert code == 2 and "--at" in err
 
 
-def test_stability_json_contract(env, capsys, tmp_path):
+def test_stability_json_contract(env, run_cli, tmp_path):
     png = tmp_path / "stab.png"
-    code, out, _ = _run(capsys, "stability", env["model"], "--points", 4, "--band", 5, 400, "--json", "--plot", png)
+    code, out, _ = run_cli("stability", env["model"], "--points", 4, "--band", 5, 400, "--json", "--plot", png)
     assert code == 0
     d = json.loads(out)
     assert set(d) >= {"model", "sliding", "band_hz", "n_states", "points", "onset"}
@@ -164,15 +154,15 @@ def test_stability_json_contract(env, capsys, tmp_path):
         assert set(r) >= {"twist_rad", "twist_deg", "max_re", "frequency_hz", "damping_ratio", "unstable_total", "steering_torque"}
     assert png.exists()
     # the demo mechanism is held by the tie rods: it cannot slide
-    code, _, err = _run(capsys, "stability", env["model"], "--points", 3, "--sliding", 1.0)
+    code, _, err = run_cli("stability", env["model"], "--points", 3, "--sliding", 1.0)
     assert code == 2 and "rigid-body" in err
 
 
 # ------------------------------------------------------------------------ sweep-scenario
-def test_sweep_scenario_json_contract(env, capsys, tmp_path):
+def test_sweep_scenario_json_contract(env, run_cli, tmp_path):
     png = tmp_path / "sweep.png"
-    code, out, err = _run(capsys, "sweep-scenario", env["model"], "--scenario", "hold", "--param", "pump.speed_rpm",
-                          "--values", "900,1200", "--window", 0.06, 0.1, "--band", 100, 400, "--json", "--plot", png)
+    code, out, err = run_cli("sweep-scenario", env["model"], "--scenario", "hold", "--param", "pump.speed_rpm",
+                             "--values", "900,1200", "--window", 0.06, 0.1, "--band", 100, 400, "--json", "--plot", png)
     assert code == 0, err
     d = json.loads(out)
     assert set(d) >= {"model", "scenario", "param", "signal", "window", "rows", "peak"}
@@ -189,8 +179,8 @@ def test_sweep_scenario_json_contract(env, capsys, tmp_path):
     assert "[1/2]" in err                          # progress on stderr
     assert png.exists()
     # the default window [1.6, 1.7] s is clipped to t_end = 0.1 (length kept)
-    code, out, _ = _run(capsys, "sweep-scenario", env["model"], "--scenario", "hold", "--param", "pump.speed_rpm",
-                        "--values", "1000", "--json", "--quiet")
+    code, out, _ = run_cli("sweep-scenario", env["model"], "--scenario", "hold", "--param", "pump.speed_rpm",
+                           "--values", "1000", "--json", "--quiet")
     assert code == 0
     assert json.loads(out)["window"] == pytest.approx([0.0, 0.1])
 
@@ -205,7 +195,7 @@ def test_sweep_scenario_json_contract(env, capsys, tmp_path):
     (["--scenario", "hold", "--param", "pump.speed_rpm", "--values", "1000", "--signal", "nope"], "unknown signal"),
     (["--scenario", "hold", "--param", "pump.speed_rpm", "--values", "1000", "--window", "0.05", "0.01"], "--window"),
 ])
-def test_sweep_scenario_bad_input(env, capsys, argv, what):
-    code, _, err = _run(capsys, "sweep-scenario", env["model"], *argv)
+def test_sweep_scenario_bad_input(env, run_cli, argv, what):
+    code, _, err = run_cli("sweep-scenario", env["model"], *argv)
     assert code == 2
     assert what in err

@@ -12,7 +12,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpsnet.cli import main
 from hpsnet.roots import find_roots
 
 DEMO = Path(__file__).parents[1] / "models" / "hps_hydraulic_demo.toml"
@@ -20,17 +19,8 @@ WINDOW = (-800.3, 0.7, 1.1, 4000.3)            # edges off the (damped) roots; I
 PARAMS = ["cylinder.piston_area", "cylinder.volume", "K_B", "E_hose"]   # the demo's A_p, V_cyl, K_B, E_hose
 
 
-# ---------------------------------------------------------------- fixtures (derivations once per module)
-@pytest.fixture(scope="module")
-def cache_dir(tmp_path_factory):
-    """One cache directory for the whole session (same path from every test module)."""
-    d = tmp_path_factory.getbasetemp() / "hpsnet-cache"
-    d.mkdir(exist_ok=True)
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("HPSNET_CACHE_DIR", str(d))
-        yield d
-
-
+# ---------------------------------------------------------------- fixtures (derivations once per module;
+# cache_dir, run_cli: tests/conftest.py)
 @pytest.fixture(scope="module")
 def prov(cache_dir):
     from hpsnet.characteristic import provider
@@ -55,26 +45,6 @@ def at(prov, p):
 def box(c, rel):
     a = rel * max(abs(c), 1.0)
     return (c.real - 1.03 * a, c.real + 0.97 * a, c.imag - 1.01 * a, c.imag + 0.99 * a)
-
-
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def run_json(capsys, *argv):
-    code, out, err = run(capsys, *argv)
-    assert code == 0, err
-    return json.loads(out)
-
-
-def bad(capsys, *argv):
-    """A user error: exit 2, one 'hpsnet: error:' message, no traceback, nothing on stdout."""
-    code, out, err = run(capsys, *argv)
-    assert code == 2, (out, err)
-    assert "Traceback" not in err and err.startswith("hpsnet: error:")
-    return err
 
 
 # ---------------------------------------------------------------- sensitivities
@@ -254,8 +224,8 @@ def test_mode_shape_in_physical_units(prov, roots):
 
 
 # ---------------------------------------------------------------- CLI: roots
-def test_cli_roots_json_contract(cache_dir, capsys, roots):
-    d = run_json(capsys, "roots", DEMO, "--re", WINDOW[0], WINDOW[1], "--im", WINDOW[2], WINDOW[3], "--json")
+def test_cli_roots_json_contract(cache_dir, run_cli, roots):
+    d = run_cli.json("roots", DEMO, "--re", WINDOW[0], WINDOW[1], "--im", WINDOW[2], WINDOW[3], "--json")
     assert set(d) == {"roots", "count", "evaluations"}
     assert isinstance(d["count"], int) and d["count"] == len(d["roots"]) == len(roots)
     assert isinstance(d["evaluations"], int) and d["evaluations"] > 0
@@ -266,14 +236,14 @@ def test_cli_roots_json_contract(cache_dir, capsys, roots):
         assert 0 <= r["residual"] < 1e-10
 
 
-def test_cli_roots_pairs_and_map(cache_dir, capsys, tmp_path, roots):
+def test_cli_roots_pairs_and_map(cache_dir, run_cli, tmp_path, roots):
     """A window symmetric about the real axis (and holding no real root): --pairs reports half of
     the certified roots, the Im > 0 ones; --map writes a PNG."""
     re0 = -400.7                     # the demo has a real root near -410: keep it out
     assert not np.any(np.abs(roots.real - re0) < 1)
     png = tmp_path / "map.png"
-    full = run_json(capsys, "roots", DEMO, "--re", re0, 0.7, "--im", -4000.3, 4000.3, "--json")
-    half = run_json(capsys, "roots", DEMO, "--re", re0, 0.7, "--im", -4000.3, 4000.3, "--json", "--pairs", "--map", png)
+    full = run_cli.json("roots", DEMO, "--re", re0, 0.7, "--im", -4000.3, 4000.3, "--json")
+    half = run_cli.json("roots", DEMO, "--re", re0, 0.7, "--im", -4000.3, 4000.3, "--json", "--pairs", "--map", png)
     assert not any(abs(r["im"]) < 1e-6 for r in full["roots"])
     assert half["count"] == full["count"] == len(full["roots"])
     assert len(half["roots"]) * 2 == full["count"]
@@ -283,16 +253,16 @@ def test_cli_roots_pairs_and_map(cache_dir, capsys, tmp_path, roots):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
 
 
-def test_cli_roots_table_mentions_certificate(cache_dir, capsys):
-    code, out, err = run(capsys, "roots", DEMO, "--re", -100.3, 0.7, "--im", 1.1, 100.3)
+def test_cli_roots_table_mentions_certificate(cache_dir, run_cli):
+    code, out, err = run_cli("roots", DEMO, "--re", -100.3, 0.7, "--im", 1.1, 100.3)
     assert code == 0, err
     assert "certified count (argument principle): 1; located 1" in out
 
 
 # ---------------------------------------------------------------- CLI: shape, sweep
-def test_cli_shape_json(cache_dir, capsys, prov, roots):
+def test_cli_shape_json(cache_dir, run_cli, prov, roots):
     lam = roots[0]
-    d = run_json(capsys, "shape", DEMO, "--root", round(lam.real, 3), round(lam.imag, 3), "--json")
+    d = run_cli.json("shape", DEMO, "--root", round(lam.real, 3), round(lam.imag, 3), "--json")
     assert {"root", "frequency_hz", "sigma_ratio", "dominant", "mechanical", "other"} <= set(d)
     assert complex(*d["root"]) == pytest.approx(lam, rel=1e-10)          # polished from the rounded start
     assert set(d["mechanical"]) == set(prov.mechanical)
@@ -303,14 +273,14 @@ def test_cli_shape_json(cache_dir, capsys, prov, roots):
         assert {"dre_dp", "dim_dp", "normalised_im"} == set(d["sensitivity"]["K_B"])
 
 
-def test_cli_shape_far_from_a_root_is_an_error(cache_dir, capsys):
-    err = bad(capsys, "shape", DEMO, "--root", -1, 200, "--json")
+def test_cli_shape_far_from_a_root_is_an_error(cache_dir, run_cli):
+    err = run_cli.error("shape", DEMO, "--root", -1, 200, "--json")
     assert "no root" in err
 
 
-def test_cli_sweep_json(cache_dir, capsys, roots):
-    d = run_json(capsys, "sweep", DEMO, "--param", "cylinder.volume", "--factors", "0.9:1.1:3",
-                 "--re", -100.3, 0.7, "--im", 1.1, 100.3, "--json")
+def test_cli_sweep_json(cache_dir, run_cli, roots):
+    d = run_cli.json("sweep", DEMO, "--param", "cylinder.volume", "--factors", "0.9:1.1:3",
+                     "--re", -100.3, 0.7, "--im", 1.1, 100.3, "--json")
     assert set(d) == {"param", "factors", "roots", "steps"}
     assert d["param"] == "cylinder.volume" and d["factors"] == [0.9, 1.0, 1.1]
     assert len(d["roots"]) == 1 and len(d["roots"][0]) == 3
@@ -323,8 +293,8 @@ def test_cli_sweep_json(cache_dir, capsys, roots):
 # ---------------------------------------------------------------- CLI: bad input
 @pytest.mark.parametrize("re,im", [((1, -800), (1, 100)), ((-800, 1), (100, 1)), ((-5, -5), (1, 100)), ((-800, 1), (7, 7))],
                          ids=["re-reversed", "im-reversed", "re-zero-width", "im-zero-height"])
-def test_cli_bad_rectangle(cache_dir, capsys, re, im):
-    err = bad(capsys, "roots", DEMO, "--re", *re, "--im", *im, "--json")
+def test_cli_bad_rectangle(cache_dir, run_cli, re, im):
+    err = run_cli.error("roots", DEMO, "--re", *re, "--im", *im, "--json")
     assert "no area or reversed bounds" in err and "MIN < MAX" in err
 
 
@@ -383,39 +353,39 @@ def lossless(tmp_path_factory, cache_dir):
     return p
 
 
-def test_lossless_root_is_on_the_axis(capsys, lossless):
-    d = run_json(capsys, "roots", lossless, "--re", -1, 1, "--im", 0.5, 40, "--json")
+def test_lossless_root_is_on_the_axis(run_cli, lossless):
+    d = run_cli.json("roots", lossless, "--re", -1, 1, "--im", 0.5, 40, "--json")
     assert d["count"] == 1
     assert complex(d["roots"][0]["re"], d["roots"][0]["im"]) == pytest.approx(20j, abs=1e-9)
 
 
 @pytest.mark.parametrize("re,im,edge", [((0, 1), (10, 30), "left"), ((-1, 0), (10, 30), "right"),
                                         ((-1, 1), (20, 30), "bottom"), ((-1, 1), (10, 20), "top")])
-def test_cli_root_on_the_edge(capsys, lossless, re, im, edge):
+def test_cli_root_on_the_edge(run_cli, lossless, re, im, edge):
     """Edges through the undamped root 20j (an Re edge at its real part 0, or an Im edge at 20)."""
-    err = bad(capsys, "roots", lossless, "--re", *re, "--im", *im, "--json")
+    err = run_cli.error("roots", lossless, "--re", *re, "--im", *im, "--json")
     assert "root" in err and "on or near" in err and f"{edge} edge" in err
     assert "Shift" in err or "shift" in err
 
 
-def test_cli_shape_at_an_exact_root(capsys, lossless):
-    code, out, err = run(capsys, "shape", lossless, "--root", 0, 20, "--json")
+def test_cli_shape_at_an_exact_root(run_cli, lossless):
+    code, out, err = run_cli("shape", lossless, "--root", 0, 20, "--json")
     assert code == 0, err
     assert complex(*json.loads(out)["root"]) == 20j
 
 
-def test_cli_unknown_param_suggests(cache_dir, capsys):
-    err = bad(capsys, "sweep", DEMO, "--param", "cylinder.volum", "--re", -100.3, 0.7, "--im", 1.1, 100.3)
+def test_cli_unknown_param_suggests(cache_dir, run_cli):
+    err = run_cli.error("sweep", DEMO, "--param", "cylinder.volum", "--re", -100.3, 0.7, "--im", 1.1, 100.3)
     assert "unknown parameter 'cylinder.volum'" in err and "did you mean 'cylinder.volume'" in err
 
 
-def test_cli_unknown_param_suggestion_ignores_case(cache_dir, capsys):
-    err = bad(capsys, "sweep", DEMO, "--param", "K_b", "--re", -100.3, 0.7, "--im", 1.1, 100.3)
+def test_cli_unknown_param_suggestion_ignores_case(cache_dir, run_cli):
+    err = run_cli.error("sweep", DEMO, "--param", "K_b", "--re", -100.3, 0.7, "--im", 1.1, 100.3)
     assert "did you mean 'K_B'" in err
 
 
-def test_cli_thesis_form_needs_its_table(cache_dir, capsys):
-    err = bad(capsys, "roots", DEMO, "--form", "thesis", "--re", -100.3, 0.7, "--im", 1.1, 100.3, "--json")
+def test_cli_thesis_form_needs_its_table(cache_dir, run_cli):
+    err = run_cli.error("roots", DEMO, "--form", "thesis", "--re", -100.3, 0.7, "--im", 1.1, 100.3, "--json")
     assert "[analysis.thesis_form]" in err and str(DEMO) in err
 
 
@@ -450,14 +420,14 @@ def floating_model(tmp_path, line):
     return p
 
 
-def test_cli_floating_node_is_named(cache_dir, capsys, tmp_path):
-    err = bad(capsys, "roots", floating_model(tmp_path, ORIFICE), "--re", -100.3, 0.7, "--im", 1.1, 100.3, "--json")
+def test_cli_floating_node_is_named(cache_dir, run_cli, tmp_path):
+    err = run_cli.error("roots", floating_model(tmp_path, ORIFICE), "--re", -100.3, 0.7, "--im", 1.1, 100.3, "--json")
     assert "no path to a pressure reference" in err
     assert "node 'pump.out'" in err or "node 'line.b'" in err
 
 
-def test_cli_floating_node_linear_network_is_named(cache_dir, capsys, tmp_path):
-    err = bad(capsys, "roots", floating_model(tmp_path, PIPE), "--re", -100.3, 0.7, "--im", 1.1, 100.3, "--json")
+def test_cli_floating_node_linear_network_is_named(cache_dir, run_cli, tmp_path):
+    err = run_cli.error("roots", floating_model(tmp_path, PIPE), "--re", -100.3, 0.7, "--im", 1.1, 100.3, "--json")
     assert "no path to a pressure reference" in err
 
 

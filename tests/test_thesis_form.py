@@ -1,7 +1,7 @@
 """The thesis form J(λ) − λI (eq 5.32) of models/hps_typical.toml against a J built by hand here.
 
 Everything hydraulic is written in this file from the thesis's equations, independently of
-hpsnet.thesis / hpsnet.frequency:
+steering.thesis / hpsnet.frequency:
 
 * pipes: eq 2.7 / 5.12 with per-unit-length line constants (SPEC slip 1), R' = 8μ/(πr⁴),
   L' = ρ/A, C' = A/β_e, and the thick-wall equivalent bulk modulus
@@ -37,18 +37,8 @@ MODEL = Path(__file__).parents[1] / "models" / "hps_typical.toml"
 LAMS = np.array([100j, -30 + 700j, 5 + 2000j, -200 + 3000j, 10 - 50j, -77.7 + 1234.5j, 0.3 + 15.0j])
 
 
-# ---------------------------------------------------------------- fixtures (derivations once per module)
-@pytest.fixture(scope="module")
-def cache_dir(tmp_path_factory):
-    """One cache directory for the whole session (same path from every test module), so cold
-    derivations happen once per session and the user's cache is never touched."""
-    d = tmp_path_factory.getbasetemp() / "hpsnet-cache"
-    d.mkdir(exist_ok=True)
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("HPSNET_CACHE_DIR", str(d))
-        yield d
-
-
+# ---------------------------------------------------------------- fixtures (derivations once per module;
+# cache_dir, the session's derivation cache: tests/conftest.py)
 @pytest.fixture(scope="module")
 def tf(cache_dir):
     from hpsnet.characteristic import provider
@@ -75,7 +65,7 @@ def hyd(cache_dir):
 
 def with_opts(tf, **kw):
     """The same provider with other thesis options (no re-derivation)."""
-    from hpsnet.thesis import ThesisOptions
+    from steering.thesis import ThesisOptions
 
     return dataclasses.replace(tf, opts=ThesisOptions(**kw))
 
@@ -121,7 +111,7 @@ class HandJ:
         self.R3 = 1.0 / self.conductance(a_close, self.pA - self.pT)    # orifice A -> T: shunt Z3 (5.10)
 
     def par(self, comp, name):
-        return self.model.params[comp][name].value
+        return self.model.components[comp].values[name]
 
     # eq 3.27 as the valve documents it (smoothed max over phi_smooth and area_min)
     def area(self, phi):

@@ -61,7 +61,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ModelError
+from hpsnet.errors import ModelError
 
 
 @dataclass
@@ -264,21 +264,22 @@ def _port(model, spec, key):
     return c, p
 
 
-def thesis_form(path, opts: ThesisOptions | None = None, *, twist=None, use_cache=True) -> ThesisForm:
-    """Build the thesis-form provider of a model file (its ``[analysis.thesis_form]`` table)."""
-    from . import cache
-    from .frequency import compile_network
-    from .model import load
-    from .system import _read, mechanical
+def thesis_form(path, opts: ThesisOptions | None = None, *, inputs: dict | None = None, use_cache=True) -> ThesisForm:
+    """Build the thesis-form provider of a model (file path or loaded Model; its ``[analysis.thesis_form]``
+    table) at the operating inputs ``inputs`` (``{name: SI value}``; those the analysed circuit declares)."""
+    from hpsnet import cache
+    from hpsnet.frequency import compile_network
+    from hpsnet.inputs import declared
+    from hpsnet.model import as_model
+    from hpsnet.system import mechanical
 
     opts = opts or ThesisOptions()
     opts.check()
-    text = _read(path)
-    model = load(path)
+    model = as_model(path)
     cfg = (model.raw.get("analysis") or {}).get("thesis_form")
     if not isinstance(cfg, dict):
         raise model.error("the thesis form needs an [analysis.thesis_form] table naming upstream, downstream, rod, housing, "
-                          "volume, piston_area and bulk_modulus (see hpsnet/thesis.py); use --form network otherwise")
+                          "volume, piston_area and bulk_modulus (see steering/thesis.py); use --form network otherwise")
     cU, pU = _port(model, cfg.get("upstream"), "upstream")
     cD, pD = _port(model, cfg.get("downstream"), "downstream")
     crod, prod = _port(model, cfg.get("rod"), "rod")
@@ -287,23 +288,20 @@ def thesis_form(path, opts: ThesisOptions | None = None, *, twist=None, use_cach
         if cfg.get(key) not in model.symbols:
             raise model.error(f"[analysis.thesis_form] {key} = {cfg.get(key)!r} is not a parameter of the model; "
                               f"parameters: {', '.join(model.symbols)}")
-    mech = mechanical(path, use_cache=use_cache)
+    mech = mechanical(model, use_cache=use_cache)
     full = model
     red = cfg.get("reduction")
     if red:
-        from .model import reduced
+        from hpsnet.model import reduced
 
         model = reduced(model, red)
-    k = cache.key(text)
-    chain = cache.get(k, "thesis-chain") if use_cache else None
-    if chain is None:
-        chain = compile_network(model, "hydraulic", exclude=(cU, cD), eliminate=False)
-        if use_cache:
-            cache.put(k, "thesis-chain", chain)
-    chain.file = str(path)
-    chain.inputs = {"twist": twist} if twist is not None else {}
+    chain = cache.cached(model, "thesis-chain", lambda: compile_network(model, "hydraulic", exclude=(cU, cD), eliminate=False),
+                         use_cache=use_cache)
+    chain.file = full.file
+    chain.values = np.array([model.symbols[n] for n in chain.names], float)
+    keep = declared(model)
+    chain.inputs = {k: v for k, v in (inputs or {}).items() if v is not None and k in keep}
     chain.set_operating_point()
-    del full
     nU, nD = model.port_node[(cU, pU)], model.port_node[(cD, pD)]
     try:
         iU, iD = chain.unknowns.index(nU), chain.unknowns.index(nD)
@@ -331,7 +329,7 @@ def thesis_form(path, opts: ThesisOptions | None = None, *, twist=None, use_cach
     if missing:
         raise model.error(f"internal: chain parameters {missing} are not model parameters")
     chain_idx = np.array([names.index(n) for n in chain.names], dtype=int)
-    return ThesisForm(str(path), list(mech.dofs), names, p.copy(), mech, chain, iU, iD, rowU, rowD, s1, s2, drod,
+    return ThesisForm(full.file, list(mech.dofs), names, p.copy(), mech, chain, iU, iD, rowU, rowD, s1, s2, drod,
                       names.index(cfg["volume"]), names.index(cfg["piston_area"]), names.index(cfg["bulk_modulus"]),
                       chain_idx, opts)
 
@@ -346,3 +344,28 @@ def _dof_map(model, mech) -> dict:
             if name in mech.dofs:
                 out[nid] = mech.dofs.index(name)
     return out
+
+
+# --------------------------------------------------------------------------- the plugin form
+def options_from(options) -> ThesisOptions:
+    """ThesisOptions from ``options``: None (defaults), ThesisOptions, a dict of its fields, or the parsed
+    command line (``--s1``, ``--s2``, ``--c1``, ``--no-pu-row``: :func:`steering.cli.form_arguments`)."""
+    if options is None:
+        return ThesisOptions()
+    if isinstance(options, ThesisOptions):
+        return options
+    if isinstance(options, dict):
+        return ThesisOptions(**options)
+    d = ThesisOptions()
+    return ThesisOptions(s1=getattr(options, "s1", d.s1), s2=getattr(options, "s2", d.s2), c1=getattr(options, "c1", d.c1),
+                         pu_row=not getattr(options, "no_pu_row", not d.pu_row))
+
+
+def form(model, *, subsystem="coupled", inputs=None, options=None, use_cache=True, reduction=None) -> ThesisForm:
+    """The ``thesis`` form of :func:`hpsnet.characteristic.provider` (``hpsnet roots --form thesis``)."""
+    if reduction:
+        raise ModelError("the thesis form applies the reduction named in [analysis.thesis_form]; --reduce is for the network form")
+    if subsystem == "hydraulic":
+        raise ModelError("the thesis form is the coupled system; for the hydraulic subsystem use --form network --subsystem hydraulic",
+                         file=getattr(model, "file", None))
+    return thesis_form(model, options_from(options), inputs=inputs, use_cache=use_cache)

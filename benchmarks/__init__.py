@@ -1,1 +1,0 @@
-"""Hand-written reference implementations used by ``hpsnet bench`` as baselines."""
