@@ -28,6 +28,7 @@ import numpy as np
 
 from .codegen import GeneratedFunctions
 from .errors import ModelError
+from .flatten import flatten
 
 
 # --------------------------------------------------------------------------- collection
@@ -50,42 +51,16 @@ class Collected:
     freq: dict             # component -> CompRecord (frequency(), where defined)
 
 
-from .mechanics import set_params as _set_params  # noqa: E402  (one definition for every assembly)
-
-
 def collect(model) -> Collected:
-    """Run every component's ``equations`` (linearising context) and ``frequency`` (if any)."""
-    import sympy as sp
+    """The linearising-context ``equations`` and the ``frequency`` forms of every component
+    (from the flattening step, :mod:`hpsnet.flatten`)."""
+    fl = flatten(model)
 
-    from .component import Equations
+    def records(ctx):
+        return {c: CompRecord(c, list(r.flows), list(r.residuals), list(r.variables), list(r.constraints))
+                for c, r in fl.context(ctx).items()}
 
-    t = sp.Symbol("t")
-    s = sp.Symbol("s")
-    psym = {name: sp.Symbol(name) for name in model.symbols}
-    allowed = dict(psym)
-    allowed["t"] = t
-    node_syms = {nid: (sp.Symbol(nid), sp.Symbol(nid + "'"), sp.Symbol(nid + "''")) for nid in model.nodes}
-    time, freq = {}, {}
-    for cname, comp in model.components.items():
-        _set_params(model, comp, cname, psym, allowed)
-        local = {p: model.port_node[(cname, p)] for p in comp.ports}
-        local.update({i: model.port_node[(cname, i)] for i in comp.internal})
-        for mode in ("time", "freq"):
-            if mode == "freq" and not callable(getattr(comp, "frequency", None)):
-                continue
-            eq = Equations(comp, local, node_syms, t, sp, linearising=True, s=(s if mode == "freq" else None))
-            try:
-                (comp.frequency if mode == "freq" else comp.equations)(eq)
-            except ModelError as exc:
-                raise exc.located(file=model.file, where=f"component {cname!r}")
-            rec = CompRecord(cname, [(ft.node, sp.sympify(ft.expr), ft.linear) for ft in eq.flows],
-                             [sp.sympify(r) for r in eq.residuals], list(eq.variables),
-                             [sp.sympify(c) for c in eq.constraints])
-            (time if mode == "time" else freq)[cname] = rec
-            if len(rec.residuals) != len(rec.variables):
-                raise model.error(f"{'frequency' if mode == 'freq' else 'equations'} declare {len(rec.variables)} internal variable(s) "
-                                  f"but {len(rec.residuals)} residual(s)", where=f"component {cname!r}")
-    return Collected(t, s, psym, node_syms, time, freq)
+    return Collected(fl.t, fl.s, fl.psym, fl.node_syms, records("linear"), records("freq"))
 
 
 def strip_frozen(expr, sub=None):
@@ -229,6 +204,8 @@ class CompiledSteady(GeneratedFunctions):
     sources: dict
     checks: dict = field(default_factory=dict)   # component -> source of its check expr
     _fns: dict = field(default_factory=dict, repr=False, compare=False)
+    #: what the last solve pinned and how it converged (:class:`hpsnet.steady.SteadyReport` as a dict)
+    last_report: dict | None = field(default=None, repr=False, compare=False)
 
     def residual(self, p, u, z):
         return self._fn("steady_F")(np.concatenate([p, u, z]))[0][:, 0]
@@ -241,59 +218,32 @@ class CompiledSteady(GeneratedFunctions):
         return self._fn("steady_Fp")(np.concatenate([p, u, z]))[0]
 
     def solve(self, p, u, *, file=None, z0=None, tol=1e-11, maxiter=200):
+        """The operating point: :func:`hpsnet.steady.solve` on the generated equations (an unknown
+        without a restoring equation at rest, a friction bristle's state, is pinned to zero and
+        listed in ``self.last_report``)."""
+        from .steady import SteadyStateError, solve
+
         n = len(self.unknowns)
         z = np.zeros(n) if z0 is None else np.array(z0, dtype=float)
-        F = self.residual(p, u, z)
-        J = self.jacobian(p, u, z)
-        rs = np.max(np.abs(J), axis=1)
-        rs[rs == 0] = 1.0
-        rs = 1.0 / rs
-        merit = np.linalg.norm(rs * F)
-        for it in range(maxiter):
-            try:
-                dz = np.linalg.solve(J, -F)
-            except np.linalg.LinAlgError:
-                dz = np.linalg.lstsq(J, -F, rcond=None)[0]
-            if not np.all(np.isfinite(dz)):
-                break
-            # converged when the full Newton step is negligible (at the rounding floor the line
-            # search below cannot improve the merit any more, so test the step first)
-            scale = np.zeros(n)
-            scale[: self.n_hyd] = np.max(np.abs(z[: self.n_hyd])) if self.n_hyd else 0.0
-            scale[self.n_hyd:] = np.max(np.abs(z[self.n_hyd:])) if n > self.n_hyd else 0.0
-            if it > 0 and np.all(np.abs(dz) <= tol * np.maximum(scale, 1e-300) + 1e-300):
-                return z + dz
-            lam = 1.0
-            while lam > 1e-6:
-                zn = z + lam * dz
-                Fn = self.residual(p, u, zn)
-                mn = np.linalg.norm(rs * Fn)
-                if np.all(np.isfinite(Fn)) and mn <= (1 - 1e-4 * lam) * merit or mn < 1e-300:
-                    break
-                lam /= 2
-            z, F, merit = zn, Fn, mn
-            J = self.jacobian(p, u, z)
-        # fall back on scipy's hybrid method before giving up
-        from scipy.optimize import root
-
-        sol = root(lambda zz: rs * self.residual(p, u, zz), z, jac=lambda zz: rs[:, None] * self.jacobian(p, u, zz), method="hybr",
-                   options={"xtol": 1e-13})
-        Fs = self.residual(p, u, sol.x)
-        if sol.success and np.all(np.isfinite(Fs)):
-            return sol.x
-        worst = int(np.argmax(np.abs(rs * F)))
-        raise ModelError(
-            f"the hydraulic network has no steady state at these inputs (Newton failed; largest residual: {self.eq_names[worst]}). "
-            "Check for a closed flow path (all valve orifices shut) or a flow source without a return to the tank",
-            file=file,
-        )
+        probe = z + np.where(np.arange(n) < self.n_hyd, 0.37e5, 0.37e-3)
+        try:
+            x, report = solve(lambda zz: self.residual(p, u, zz), lambda zz: self.jacobian(p, u, zz), z,
+                              names=list(self.unknowns), eq_names=list(self.eq_names), probe=probe, tol=tol, maxiter=maxiter)
+        except SteadyStateError as exc:
+            raise ModelError(
+                f"the hydraulic network has no steady state at these inputs ({exc}). "
+                "Check for a closed flow path (all valve orifices shut) or a flow source without a return to the tank",
+                file=file,
+            ) from None
+        self.last_report = report.as_dict()
+        return x
 
 
 def compile_steady(model, col: Collected, prob: SteadyProblem) -> CompiledSteady:
     import sympy as sp
 
     from .codegen import generate
-    from .mechanics import jacobian, param_derivatives
+    from .symbolic import jacobian, param_derivatives
 
     params = [col.psym[n] for n in model.symbols]
     inputs = list(prob.inputs.values())

@@ -1,0 +1,168 @@
+"""A determined steady state: Newton on a square, full-rank system, with undetermined unknowns pinned.
+
+Steady states of a network (the operating point of the hydraulics, the rest state a simulation
+starts from) are solutions of F(x) = 0 with as many equations as unknowns.  Some unknowns have
+no restoring equation at rest: a friction bristle state z obeys ż = φ̇·(1 − z·tanh βφ̇)/φ_s,
+which vanishes identically when φ̇ = 0, so any z is "steady".  A least-squares step on such a
+rank-deficient Jacobian picks one of the solutions by the accidents of the linear algebra
+(and the BLAS), and the start of a simulation then depends on the machine.  :func:`solve` never
+does that:
+
+1. **Identically vanishing equations.**  A row whose residual and Jacobian row are exactly zero at
+   the start point *and* at a second, deterministic probe point is dropped (it constrains nothing
+   there).  An unknown that then appears in no remaining row (its Jacobian column is exactly zero
+   at both points) is **pinned** to its given value (the caller's ``pins``, else the start value,
+   i.e. zero or the scenario's ``initial``) and reported by name.
+2. **Rank check.**  The remaining square Jacobian is equilibrated (Ruiz's alternating row/column
+   scaling, so that Pa and m³/s columns compare) and its singular values must show full rank with
+   a clear margin; otherwise the unknowns spanning the null space are named in the error -- never
+   guessed.
+3. **Newton** with a backtracking line search on the scaled residual; a singular step is an error.
+   scipy's ``hybr`` (a trust-region method for square systems) is the fallback when the line
+   search stalls far from the solution; it sees the same square, full-rank system.
+
+Written by hand because no library offers "pin exactly the structurally free unknowns, then solve"
+with these guarantees; the numerics (SVD, LU, hybr) are numpy's and scipy's.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: a singular value below this fraction of the largest (equilibrated matrix) counts as rank loss
+RANK_TOL = 1e-12
+
+
+class SteadyStateError(ValueError):
+    """No determined steady state (rank deficiency that pinning does not resolve, or no convergence)."""
+
+
+@dataclass
+class SteadyReport:
+    pinned: list = field(default_factory=list)          # names of the pinned unknowns
+    dropped: list = field(default_factory=list)         # names of the identically vanishing equations
+    iterations: int = 0
+    method: str = "newton"
+    sv_ratio: float = 1.0                               # smallest/largest singular value (equilibrated)
+
+    def as_dict(self) -> dict:
+        return {"pinned": list(self.pinned), "dropped_equations": list(self.dropped), "iterations": self.iterations,
+                "method": self.method, "condition_margin": self.sv_ratio}
+
+
+def equilibrate(J, iters: int = 20):
+    """(row scale r, column scale c) with diag(r)·J·diag(c) of max-norm ~1 in every row and column (Ruiz)."""
+    A = np.abs(np.asarray(J, float))
+    r = np.ones(A.shape[0])
+    c = np.ones(A.shape[1])
+    for _ in range(iters):
+        B = A * r[:, None] * c[None, :]
+        rn = np.sqrt(B.max(axis=1, initial=0.0))
+        cn = np.sqrt(B.max(axis=0, initial=0.0))
+        rn[rn == 0] = 1.0
+        cn[cn == 0] = 1.0
+        r /= rn
+        c /= cn
+    return r, c
+
+
+def solve(F, J, x0, *, names, eq_names, probe, pins: dict | None = None, tol: float = 1e-12,
+          maxiter: int = 200) -> tuple[np.ndarray, SteadyReport]:
+    """Solve F(x) = 0 (``F``: x -> residuals, ``J``: x -> dense Jacobian) from ``x0``.
+
+    ``names`` / ``eq_names`` label unknowns and equations in messages and the report; ``probe``:
+    a deterministic second point (same shape as x0) used to tell identically vanishing rows and
+    columns from ones that vanish at x0 by chance; ``pins``: {index: value} for pinned unknowns
+    (default: their value in x0).  Returns (x, report); raises :class:`SteadyStateError`.
+    """
+    x = np.array(x0, dtype=float)
+    n = x.size
+    if n == 0:
+        return x, SteadyReport()
+    F0, J0 = np.asarray(F(x), float), np.asarray(J(x), float)
+    F1, J1 = np.asarray(F(probe), float), np.asarray(J(probe), float)
+    dead = [i for i in range(F0.size) if F0[i] == 0 and F1[i] == 0 and not J0[i].any() and not J1[i].any()]
+    rows = [i for i in range(F0.size) if i not in set(dead)]
+    free_cols = [j for j in range(n) if not (J0[rows, j].any() or J1[rows, j].any())]
+    cols = [j for j in range(n) if j not in set(free_cols)]
+    report = SteadyReport(pinned=[names[j] for j in free_cols], dropped=[eq_names[i] for i in dead])
+    for j in free_cols:
+        x[j] = (pins or {}).get(j, x[j])
+    if len(rows) != len(cols):
+        raise SteadyStateError(
+            f"{len(rows)} equation(s) for {len(cols)} unknown(s) after dropping the identically vanishing "
+            f"{', '.join(report.dropped) or 'none'} and pinning {', '.join(report.pinned) or 'none'}")
+    ri, ci = np.array(rows, int), np.array(cols, int)
+    if ri.size == 0:
+        return x, report
+
+    def Fs(v):
+        y = x.copy()
+        y[ci] = v
+        return np.asarray(F(y), float)[ri]
+
+    def Js(v):
+        y = x.copy()
+        y[ci] = v
+        return np.asarray(J(y), float)[np.ix_(ri, ci)]
+
+    v = x[ci].copy()
+    Jv = Js(v)
+    rs, cs = equilibrate(Jv)
+    s = np.linalg.svd(rs[:, None] * Jv * cs[None, :], compute_uv=False)
+    report.sv_ratio = float(s[-1] / s[0]) if s[0] > 0 else 0.0
+    if not report.sv_ratio > RANK_TOL:
+        raise SteadyStateError(f"the steady-state equations are singular at the start point "
+                               f"(undetermined: {_null_names(rs, Jv, cs, [names[j] for j in cols])})")
+    Fv = Fs(v)
+    merit = np.linalg.norm(rs * Fv)
+    for it in range(1, maxiter + 1):
+        report.iterations = it
+        try:
+            dv = cs * np.linalg.solve(rs[:, None] * Jv * cs[None, :], -(rs * Fv))
+        except np.linalg.LinAlgError:
+            raise SteadyStateError(f"singular Jacobian in the steady-state Newton (undetermined: "
+                                   f"{_null_names(rs, Jv, cs, [names[j] for j in cols])})") from None
+        if not np.all(np.isfinite(dv)):
+            break
+        if it > 1 and np.all(np.abs(dv) <= tol * np.maximum(np.abs(v), 1e-300) + 1e-300):
+            v = v + dv
+            x[ci] = v
+            return x, report
+        lam = 1.0
+        while True:
+            vn = v + lam * dv
+            Fn = Fs(vn)
+            mn = np.linalg.norm(rs * Fn)
+            if np.all(np.isfinite(Fn)) and (mn <= (1 - 1e-4 * lam) * merit or mn < 1e-300):
+                break
+            lam /= 2
+            if lam < 1e-8:
+                break
+        if lam < 1e-8:
+            break                                   # stalled: try the trust-region method below
+        v, Fv, merit = vn, Fn, mn
+        if merit == 0:
+            x[ci] = v
+            return x, report
+        Jv = Js(v)
+    from scipy.optimize import root
+
+    sol = root(lambda vv: rs * Fs(vv), v, jac=lambda vv: rs[:, None] * Js(vv), method="hybr", options={"xtol": 1e-13})
+    Fsol = Fs(sol.x)
+    if sol.success and np.all(np.isfinite(Fsol)):
+        report.method = "hybr"
+        x[ci] = sol.x
+        return x, report
+    worst = int(np.argmax(np.abs(rs * Fv)))
+    raise SteadyStateError(f"Newton did not converge (largest residual: {eq_names[rows[worst]]})")
+
+
+def _null_names(rs, Jv, cs, names) -> str:
+    """The unknowns that carry the (near-)null space of the equilibrated Jacobian."""
+    _, s, Vt = np.linalg.svd(rs[:, None] * Jv * cs[None, :])
+    k = max(1, int(np.sum(s <= RANK_TOL * s[0])))
+    weight = np.sum(Vt[-k:] ** 2, axis=0)
+    order = np.argsort(-weight)[: min(5, len(names))]
+    return ", ".join(names[j] for j in order if weight[j] > 1e-3) or "unknown"
