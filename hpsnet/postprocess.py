@@ -271,3 +271,71 @@ def shudder(t, x, band=(10.0, 40.0), *, window=0.1, rel_threshold=0.03, abs_thre
                    end_s=float(t[e - 1]))
         return out
     return out
+
+
+# --------------------------------------------------------------------------- envelopes and their growth
+def band_envelope(t, x, band=(15.0, 30.0), window=0.1) -> np.ndarray:
+    """The amplitude envelope of ``x`` in ``band`` [Hz]: band-passed (as :func:`shudder`), RMS over
+    centred windows of ``window`` s, times √2 (a sine's amplitude).  NaN where the window does not
+    fit (the first and last half window)."""
+    t = np.asarray(t, float)
+    x = np.asarray(x, float)
+    if t.size < 3:
+        raise ModelError("band_envelope: the record has fewer than 3 samples")
+    h = float(t[1] - t[0])
+    fs = 1.0 / h
+    y = _bandpass(_detrend(t, x), fs, band)
+    nw = max(int(round(window * fs)), 3)
+    env = np.full(t.size, np.nan)
+    if nw > t.size:
+        return env
+    c = np.concatenate([[0.0], np.cumsum(y * y)])
+    ms = (c[nw:] - c[:-nw]) / nw
+    i0 = nw // 2
+    env[i0:i0 + ms.size] = np.sqrt(2.0 * np.maximum(ms, 0.0))
+    return env
+
+
+def envelope_growth(t, env, span) -> float | None:
+    """The growth rate [1/s] of an envelope over ``span`` = (t0, t1): the least-squares slope of
+    log(env); None when fewer than 10 finite positive samples lie in the span."""
+    t = np.asarray(t, float)
+    env = np.asarray(env, float)
+    m = (t >= span[0]) & (t <= span[1]) & np.isfinite(env) & (env > 0)
+    if m.sum() < 10:
+        return None
+    return float(np.polyfit(t[m], np.log(env[m]), 1)[0])
+
+
+def oscillation_onset(t, x, *, band=(15.0, 30.0), level_span=(1.0, 2.0), after=0.3, onset_fraction=0.05,
+                      reach_fraction=0.10, window=0.1) -> dict:
+    """How a band oscillation of ``x`` builds up, relative to the signal's level.
+
+    ``level``: the median |x| over ``level_span``; ``onset_s``: where the band envelope
+    (:func:`band_envelope`) first exceeds ``onset_fraction``·level after ``after`` s (the start
+    excluded); ``reach_s``: the same for ``reach_fraction``; ``peak``: the envelope's maximum over
+    ``level_span`` / level; ``start``: its maximum over [after, after + 0.2 s] / level;
+    ``frequency_hz``: the dominant frequency in the band over ``level_span``.
+    """
+    t = np.asarray(t, float)
+    x = np.asarray(x, float)
+    env = band_envelope(t, x, band, window)
+    m = (t >= level_span[0]) & (t <= level_span[1])
+    if not m.any():
+        raise ModelError(f"oscillation_onset: no samples in {level_span[0]:g}-{level_span[1]:g} s")
+    level = float(np.median(np.abs(x[m])))
+
+    def first(frac):
+        i = np.flatnonzero((t > after) & np.isfinite(env) & (env > frac * level))
+        return float(t[i[0]]) if i.size else None
+
+    def emax(a, b):
+        k = (t >= a) & (t <= b) & np.isfinite(env)
+        return float(np.max(env[k])) / level if k.any() and level > 0 else float("nan")
+
+    try:
+        f = dominant_frequency(t, x, level_span, band).frequency_hz
+    except ModelError:
+        f = None
+    return {"level": level, "onset_s": first(onset_fraction), "reach_s": first(reach_fraction),
+            "peak": emax(*level_span), "start": emax(after, after + 0.2), "frequency_hz": f, "envelope": env}

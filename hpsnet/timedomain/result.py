@@ -28,6 +28,9 @@ class Result:
     complete: bool = True
     stats: dict = field(default_factory=dict)
     t_reached: float | None = None
+    #: the full state trajectory (n_states, n) when asked for (``integrate(..., keep_states=True)``), else None;
+    #: the state names are ``CompiledTime.states``
+    states: np.ndarray | None = None
 
     def __getitem__(self, name):
         try:
