@@ -295,8 +295,16 @@ def solve(cs: CompiledSteady, p, inputs: dict | None = None, *, file=None, sensi
     z = cs.solve(np.asarray(p, float), u, file=file)
     op = OperatingPoint(list(cs.unknowns), z, dict(zip(cs.inputs, map(float, u))))
     if sensitivities and len(p):
-        J = cs.jacobian(p, u, z)
-        op.dz_dp = -np.linalg.solve(J, cs.dparams(p, u, z))
+        # on the square system the solve used: a pinned unknown does not move with the parameters
+        rep = cs.last_report or {}
+        pinned = {cs.unknowns.index(n) for n in rep.get("pinned", [])}
+        dropped = {cs.eq_names.index(n) for n in rep.get("dropped_equations", [])}
+        rows = [i for i in range(len(cs.eq_names)) if i not in dropped]
+        cols = [j for j in range(len(cs.unknowns)) if j not in pinned]
+        J = cs.jacobian(p, u, z)[np.ix_(rows, cols)]
+        dz = np.zeros((len(cs.unknowns), len(p)))
+        dz[cols] = -np.linalg.solve(J, cs.dparams(p, u, z)[rows])
+        op.dz_dp = dz
     return op
 
 
