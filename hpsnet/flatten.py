@@ -30,6 +30,7 @@ from typing import Any
 
 from .component import Equations
 from .errors import ModelError
+from .expr import parse as parse_expression
 
 CONTEXTS = ("time", "linear", "freq")
 
@@ -137,14 +138,12 @@ def bind_parameters(model, cname: str, psym: dict, allowed: dict) -> None:
     the file), a number (a default), or a parsed expression of t (sources)."""
     import sympy as sp
 
-    from .mechanics import _parse_expression
-
     comp = model.components[cname]
     for pname, pv in model.params[cname].items():
         where = f"component {cname!r} ({comp.type_name()}): parameter {pname!r}"
         if pv.expr is not None:
             try:
-                val = _parse_expression(pv.expr, allowed, where)
+                val = parse_expression(pv.expr, allowed, where=where, file=model.file)
             except ModelError as exc:
                 raise exc.located(file=model.file)
         elif pv.symbol is not None:

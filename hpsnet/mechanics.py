@@ -32,7 +32,7 @@ from typing import Any
 from .errors import ModelError
 from .flatten import flatten
 from .model import Model
-from .symbolic import jacobian, param_derivatives  # noqa: F401  (re-exported until the callers move)
+from .symbolic import jacobian
 
 
 @dataclass
@@ -60,68 +60,6 @@ class MechanicalSystem:
             if p.name == name:
                 return p
         raise KeyError(name)
-
-
-def _parse_expression(text: str, allowed: dict[str, Any], where: str):
-    import sympy as sp
-    from sympy.parsing.sympy_parser import parse_expr, standard_transformations, implicit_multiplication_application  # noqa: F401
-
-    local = dict(allowed)
-    for fn in ("sin", "cos", "tan", "exp", "log", "sqrt", "tanh", "Abs", "Min", "Max", "Piecewise", "pi", "Heaviside"):
-        local[fn] = getattr(sp, fn)
-    local["abs"] = sp.Abs
-    local["min"] = sp.Min
-    local["max"] = sp.Max
-    t = allowed["t"]
-    local["ramp"] = lambda t0, t1, y0=0, y1=1: sp.Piecewise((y0, t < t0), (y0 + (y1 - y0) * (t - t0) / (t1 - t0), t < t1), (y1, True))
-    local["step"] = lambda t0, y0=0, y1=1: sp.Piecewise((y0, t < t0), (y1, True))
-    try:
-        expr = parse_expr(text, local_dict=local, transformations=standard_transformations, evaluate=True)
-    except Exception as exc:
-        raise ModelError(f"cannot parse expression {text!r}: {exc.__class__.__name__}: {exc}", where=where) from None
-    if not isinstance(expr, sp.Expr):
-        raise ModelError(f"expression {text!r} is not a scalar expression", where=where)
-    unknown = {s.name for s in expr.free_symbols} - set(allowed)
-    if unknown:
-        raise ModelError(f"expression {text!r} uses unknown name(s) {', '.join(sorted(unknown))}; allowed: t and the model parameters", where=where)
-    return expr
-
-
-def set_params(model: Model, comp, cname: str, psym: dict, allowed: dict) -> None:
-    """Bind a component's parameters to sympy values for its ``equations``: a symbol (given in
-    the file), a number (a default), or a parsed expression of t (sources)."""
-    import sympy as sp
-
-    for pname, pv in model.params[cname].items():
-        where = f"component {cname!r} ({comp.type_name()}): parameter {pname!r}"
-        if pv.expr is not None:
-            try:
-                val = _parse_expression(pv.expr, allowed, where)
-            except ModelError as exc:
-                raise exc.located(file=model.file)
-        elif pv.symbol is not None:
-            val = psym[pv.symbol]
-        else:
-            val = sp.Float(pv.constant) if pv.constant != int(pv.constant) else sp.Integer(int(pv.constant))
-        setattr(comp, pname, val)
-
-
-def run_equations(model: Model, cname: str, psym: dict, allowed: dict, node_syms: dict, t):
-    """Bind a component's parameters and run its time-domain ``equations``; the filled context."""
-    import sympy as sp
-
-    from .component import Equations
-
-    comp = model.components[cname]
-    set_params(model, comp, cname, psym, allowed)
-    local = {p: model.port_node[(cname, p)] for p in comp.ports}
-    local.update({i: model.port_node[(cname, i)] for i in comp.internal})
-    eq = Equations(comp, local, node_syms, t, sp)
-    try:
-        comp.equations(eq)
-    except ModelError as exc:
-        raise exc.located(file=model.file, where=f"component {cname!r}")
-    return eq
 
 
 def collect(model: Model):

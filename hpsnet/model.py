@@ -191,11 +191,11 @@ class Model:
             where = f"{origin} set {hit[0]!r}" if len(hit) == 1 else origin
             raise ModelError(exc.message, file=self.file, where=f"{where} ({exc.where})" if exc.where else where) from None
         if expressions:
-            from .mechanics import _parse_expression
+            from .expr import parse as parse_expression
 
             allowed = _expression_names(m)
             for key, text in expressions:
-                _parse_expression(text, allowed, f"{origin} set {key!r}")
+                parse_expression(text, allowed, where=f"{origin} set {key!r}", file=self.file)
         cache.put(k, "model", m)
         return m
 
@@ -269,6 +269,15 @@ def _build(raw: dict, fname: str, digest: str) -> Model:
             raise ModelError(f"parameter name {pname!r} is not an identifier", where="[parameters]")
         if pname in comps_raw:
             raise ModelError(f"duplicate name {pname!r}: used for a model parameter and a component", where="[parameters]")
+
+    analysis = raw.get("analysis", {})
+    if not isinstance(analysis, dict):
+        raise ModelError("[analysis] must be a table ([analysis.signals], [analysis.operating_point], ...)", where="[analysis]")
+    for key in ("signals", "operating_point", "reductions"):
+        if key in analysis and not isinstance(analysis[key], dict):
+            raise ModelError(f"[analysis.{key}] must be a table", where=f"[analysis.{key}]")
+    if not isinstance(raw.get("scenarios", {}), dict):
+        raise ModelError("[scenarios] must be a table of [scenarios.NAME] tables", where="[scenarios]")
 
     fluid_raw = raw.get("fluid", {})
     if not isinstance(fluid_raw, dict):
@@ -348,7 +357,7 @@ def _build(raw: dict, fname: str, digest: str) -> Model:
             val = given[pname]
             if spec.expression:
                 if isinstance(val, (int, float)) and not isinstance(val, bool):
-                    val = repr(float(val))
+                    val = repr(to_si(val, spec.unit, what=pwhere))
                 if not isinstance(val, str):
                     raise ModelError("expected an expression of t (a string) or a number", where=pwhere)
                 pv[pname] = ParamValue(None, expr=val)
@@ -406,6 +415,7 @@ def _build(raw: dict, fname: str, digest: str) -> Model:
         return a
 
     edges = []
+    listed_in: dict[tuple[str, str], int] = {}       # port -> the connection that lists it
     for i, conn in enumerate(conns, 1):
         cwhere = f"connection #{i}"
         ports = conn.get("ports") if isinstance(conn, dict) else None
@@ -437,6 +447,11 @@ def _build(raw: dict, fname: str, digest: str) -> Model:
                     f"{'.'.join(r)!r} is {kinds[r].name} ({kinds[r].potential})",
                     where=cwhere,
                 )
+        for r in resolved:
+            if r in listed_in:
+                raise ModelError(f"port {'.'.join(r)!r} is listed in connection #{listed_in[r]} and in connection #{i}; "
+                                 "a node's ports go in one connection (merge the two lists)", where=cwhere)
+            listed_in[r] = i
         for a, b in zip(resolved, resolved[1:]):
             edges.append((a, b))
             ra, rb = find(a), find(b)
@@ -516,12 +531,28 @@ def reduced(model: Model, name: str) -> Model:
         if not isinstance(extra, list) or len(extra) < 2:
             raise model.error("connect entries are lists of at least two ports", where=where)
         conns.append({"ports": list(extra)})
-    raw["connections"] = conns
+    raw["connections"] = _merge_connections(conns)
     try:
         digest = hashlib.sha256(f"{model.digest}\0reduction\0{name}".encode()).hexdigest()
         return _cached_build(raw, model.file, digest, model.libraries)
     except ModelError as exc:
         raise exc.located(file=model.file, where=where)
+
+
+def _merge_connections(conns: list[dict]) -> list[dict]:
+    """Connections sharing a port merged into one (a reduction's ``connect`` joins ports to nodes that
+    exist: in a file, a port in two connections is an error)."""
+    out: list[list] = []
+    for conn in conns:
+        if not all(isinstance(p, str) for p in conn["ports"]):
+            out.append(list(conn["ports"]))        # _build reports it
+            continue
+        ports = list(dict.fromkeys(conn["ports"]))
+        hit = [k for k, group in enumerate(out) if set(ports) & {g for g in group if isinstance(g, str)}]
+        for k in reversed(hit):
+            ports = [p for p in out.pop(k) if p not in ports] + ports
+        out.append(ports)
+    return [{"ports": p} for p in out]
 
 
 def _looks_like_unit(s: str) -> bool:

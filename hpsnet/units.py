@@ -8,9 +8,11 @@ a rotational spring is rejected.
 """
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 from .errors import ModelError
+from .quantity_text import check_quantity_text
 
 
 @lru_cache(maxsize=1)
@@ -38,18 +40,45 @@ def dimension_text(spec: str) -> str:
     return str(d) if str(d) != "dimensionless" else "dimensionless"
 
 
+#: the largest and the smallest non-zero SI magnitude a value may have.  Beyond them a double-precision
+#: analysis loses all precision (a product of two such values over- or underflows, an eigenproblem
+#: mixing 1e300 and 1e-300 has no correct digit), so they are refused where the file is read.
+MAX_MAGNITUDE = 1e200
+MIN_MAGNITUDE = 1e-200
+
+
+def check_finite(value: float, *, what: str | None, text=None) -> float:
+    """``value`` if it is finite and 0 or of magnitude within [MIN_MAGNITUDE, MAX_MAGNITUDE];
+    else a :class:`ModelError` naming ``what`` (``text``: the value as written)."""
+    shown = repr(text[:60] + "..." if len(text) > 60 else text) if isinstance(text, str) else f"{value:.6g}"
+    if not math.isfinite(value):
+        raise ModelError(f"{shown} is not a finite number", where=what)
+    a = abs(value)
+    if a > MAX_MAGNITUDE or 0 < a < MIN_MAGNITUDE:
+        si = f" is {value:.4g} in SI," if isinstance(text, str) else " is"
+        raise ModelError(f"{shown}{si} outside the magnitudes hpsnet computes with "
+                         f"({MIN_MAGNITUDE:g} to {MAX_MAGNITUDE:g}, or 0)", where=what)
+    return value
+
+
 def to_si(value, unit: str, *, what: str) -> float:
     """Convert ``value`` (number or string with unit) to the SI magnitude of ``unit``.
 
-    Raises :class:`ModelError` naming ``what`` if the value does not parse or
-    has the wrong dimension.
+    Raises :class:`ModelError` naming ``what`` if the value does not parse, has the wrong
+    dimension, or is not finite or beyond the magnitudes of :func:`check_finite`.
     """
     if isinstance(value, bool):
         raise ModelError(f"expected a number with unit {unit!r}, got a boolean", where=what)
     if isinstance(value, (int, float)):
-        return float(value)
+        try:
+            v = float(value)
+        except OverflowError:                  # a TOML integer beyond the float range
+            raise ModelError(f"an integer of {len(str(abs(value)))} digits is not a finite number", where=what) from None
+        return check_finite(v, what=what, text=value)
     if not isinstance(value, str):
         raise ModelError(f"expected a number or a string with a unit, got {type(value).__name__}", where=what)
+    # pint runs no code, but it computes 9**9**9 exactly and some of its patterns are quadratic in the length
+    check_quantity_text(value, what=what)
     import pint
 
     ureg = registry()
@@ -60,13 +89,23 @@ def to_si(value, unit: str, *, what: str) -> float:
     except Exception as exc:  # pint raises a variety of errors on garbage
         raise ModelError(f"cannot read {value!r} as a quantity ({exc})", where=what) from None
     target = unit_quantity(unit)
-    if not isinstance(q, ureg.Quantity):
-        q = ureg.Quantity(float(q), "dimensionless")
-    if q.dimensionality != target.dimensionality:
-        raise ModelError(
-            f"{value!r} has dimension {q.dimensionality}, expected {unit!r} ({target.dimensionality})",
-            where=what,
-        )
-    si = q.to_base_units().magnitude
-    base = target.to_base_units().magnitude  # e.g. deg-based target units (not used today)
-    return float(si / base)
+    try:
+        if not isinstance(q, ureg.Quantity):
+            q = ureg.Quantity(float(q), "dimensionless")
+        mag = q.magnitude
+        if not isinstance(mag, (int, float)) or isinstance(mag, bool):
+            raise ModelError(f"cannot read {value!r} as a quantity (its magnitude is not a number)", where=what)
+        check_finite(float(mag), what=what, text=value)
+        if q.dimensionality != target.dimensionality:
+            raise ModelError(
+                f"{value!r} has dimension {q.dimensionality}, expected {unit!r} ({target.dimensionality})",
+                where=what,
+            )
+        si = q.to_base_units().magnitude
+        base = target.to_base_units().magnitude  # e.g. deg-based target units (not used today)
+        out = float(si / base)
+    except ModelError:
+        raise
+    except Exception as exc:  # overflow in a conversion, a complex magnitude, ...
+        raise ModelError(f"cannot read {value!r} as a quantity ({exc})", where=what) from None
+    return check_finite(out, what=what, text=value)

@@ -31,7 +31,6 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = "hpsnet"
 MAX_CYCLES = 500                     # simple cycles listed in a failure message
 
-RESTRUCTURING = pytest.mark.xfail(reason="import graph being restructured (architecture issue)", strict=False)
 
 _IMPORT_ERRORS = {"ImportError", "ModuleNotFoundError", "Exception", "BaseException"}
 
@@ -238,7 +237,6 @@ def hpsnet_scan():
 
 
 # --------------------------------------------------------------------------- the rules
-@RESTRUCTURING
 def test_import_graph_is_acyclic(hpsnet_scan):
     graph = hpsnet_scan[0]
     found, truncated = cycles(graph)
@@ -249,14 +247,12 @@ def test_import_graph_is_acyclic(hpsnet_scan):
         + "\ncycles:\n" + "\n".join(f"  {c}" for c in found))
 
 
-@RESTRUCTURING
 def test_no_private_names_across_modules(hpsnet_scan):
     private = hpsnet_scan[1]
     assert not private, f"{len(private)} import(s) of another module's private names:\n" + "\n".join(
         f"  {p}" for p in private)
 
 
-@RESTRUCTURING
 def test_own_modules_imported_plainly(hpsnet_scan):
     dynamic, guarded = hpsnet_scan[2], hpsnet_scan[3]
     assert not dynamic and not guarded, (

@@ -54,7 +54,7 @@ rtol = 1e-7
 [scenarios.reverse]
 t_end = 1.8
 rtol = 1e-7
-set = {{ "driver.omega" = "Piecewise(({OMEGA}, t < {T_REV}), (-{OMEGA}, True))" }}
+set = {{ "driver.omega" = "step({T_REV}, {OMEGA}, -{OMEGA})" }}
 """
 
 
