@@ -154,14 +154,14 @@ def input_map(path, ct, name: str | None = None) -> InputMap:
     sysm = assemble(model)
     dofs = list(sysm.dofs)
     if dofs != list(ct.dofs):
-        raise ModelError("internal: the model's DOFs differ from the time-domain problem's", file=str(path))
+        raise ModelError("internal: the model's DOFs differ from the time-domain problem's", file=model.file)
     pairs = []
     for cname, comp in model.components.items():
         for iname, (pa, pb) in getattr(comp, "operating_inputs", {}).items():
             if iname == name:
                 pairs.append((cname, model.port_node[(cname, pa)], model.port_node[(cname, pb)]))
     if not pairs:
-        raise ModelError(f"no component declares the operating input {name!r} (operating_inputs)", file=str(path))
+        raise ModelError(f"no component declares the operating input {name!r} (operating_inputs)", file=model.file)
     cname, na, nb = pairs[0]
     vals = {sp.Symbol(k): v for k, v in model.symbols.items()}
     vals[sp.Symbol("t")] = 0
@@ -174,7 +174,7 @@ def input_map(path, ct, name: str | None = None) -> InputMap:
     c = float(d.xreplace({ui: 0 for ui in u}))
     if not np.any(g):
         raise ModelError(f"the operating input {name!r} of component {cname!r} does not depend on any DOF "
-                         "(both ports prescribed?)", file=str(path))
+                         "(both ports prescribed?)", file=model.file)
     return InputMap(g, c, lead)
 
 

@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from hpsnet.errors import ModelError
+from hpsnet.model import as_model
 from hpsnet.linearise import DEFAULT_BAND
 
 from .valve import VALVE_INPUT, twist_grid
@@ -37,6 +38,7 @@ def stability_map(path, *, twist_max="3deg", points=31, sliding=0.0, band=DEFAUL
     """max Re(λ) with |Im λ|/2π in ``band`` against twist (0..twist_max), and the zero crossing."""
     from hpsnet.linearise import band_max, input_map, linearise_state, rigid_mode, static_state, time_problem
 
+    path = as_model(path)          # loaded once, used twice
     ct, prob = time_problem(path, None, use_cache=use_cache, values=values)
     grid = twist_grid(twist_max, points, symmetric=False)
     sliding = float(sliding or 0.0)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from hpsnet.errors import ModelError
+from hpsnet.model import as_model
 
 #: the operating input the steering valve declares (spool − sleeve)
 VALVE_INPUT = "twist"
@@ -48,6 +49,7 @@ def valve_characteristic(path, *, twist_max="3deg", points=61, use_cache=True, p
     steady state (cylinder blocked) for twists in [−twist_max, twist_max]."""
     from hpsnet.linearise import input_map, static_state, time_problem
 
+    path = as_model(path)          # loaded once, used twice
     ct, prob = time_problem(path, None, use_cache=use_cache)
     grid = twist_grid(twist_max, points, symmetric=True)
     imap = input_map(path, ct, name=input_name)

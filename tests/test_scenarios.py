@@ -10,9 +10,9 @@ What is tested is the mechanism and its margins, never a threshold on a start-up
 * growth rates: from the band envelope (a fit of its logarithm) and from the eigenvalues of the model linearised along
   the simulated trajectory -- the ~21 Hz mode is stable at the start and unstable once the load has built up at 3-4 rad/s,
   and stays stable (< -2 1/s) at 0.2 rad/s;
-* levels relative to the boost level (the median |boost| over 1-2 s), with the margins measured over 248 random
-  +-5 % variants of eight parameters (README "Time domain": worst cases 0.22 / 0.32 against the required 0.10, an onset
-  difference of >= 0.30 s against 0.2 s, rate_0p2 <= 0.0003 against 0.02);
+* levels relative to the boost level (the median |boost| over 1-2 s), with the margins measured over 200 random
+  +-5 % variants of eight parameters (studies/shudder_robustness_*.toml, README "Time domain": worst cases 0.22 / 0.31
+  against the required 0.10, an onset difference of >= 0.27 s against 0.2 s, rate_0p2 <= 0.0003 against 0.02);
 * the start excluded (t > 0.3 s), and a quiet start checked as such (the envelope over 0.3-0.5 s).
 
 hps_typical (literal ratio 1.04e-4 m/rad) does not shudder in rate_3: a pinion turn moves the rack only 0.65 mm, so at
@@ -113,7 +113,7 @@ def test_fast_rates_shudder_at_the_model_mode(scen, modal_pair):
     r = _run(KIN, scen, 2.0)
     o = _osc(r)
     assert o["reach_s"] is not None and o["reach_s"] <= 2.0, o          # reaches 10 % of the boost level by 2 s
-    assert o["peak"] >= 0.12, o["peak"]                                   # worst variant 0.22 (rate_3), 0.32 (rate_4)
+    assert o["peak"] >= 0.12, o["peak"]                                   # worst variant 0.22 (rate_3), 0.31 (rate_4)
     assert o["start"] < 0.04, o["start"]                                  # a quiet start: worst variant 0.018
     assert o["growth_08_12"] > 1.5, o["growth_08_12"]                     # it grows (nominal 3.5 / 5.0 1/s)
     f = o["frequency_hz"]
@@ -147,7 +147,7 @@ def test_the_mode_turns_unstable_along_the_trajectory(scen, t_late):
 
 def test_onset_later_at_3_than_at_4_rad_s():
     """Thesis 4.3.1: rate_3 shudders from ~1.0 s, rate_4 from ~0.5 s.  Onset: the envelope first passes 5 % of the boost
-    level after 0.3 s (nominal 1.19 s / 0.80 s; worst variant difference 0.30 s)."""
+    level after 0.3 s (nominal 1.19 s / 0.80 s; worst variant difference 0.27 s)."""
     o3, o4 = _osc(_run(KIN, "rate_3", 2.0)), _osc(_run(KIN, "rate_4", 2.0))
     assert o3["onset_s"] is not None and o4["onset_s"] is not None
     assert o3["onset_s"] >= o4["onset_s"] + 0.2, (o3["onset_s"], o4["onset_s"])
