@@ -224,9 +224,6 @@ def calibrate(cm, targets: list[Target], free: dict[str, tuple[float, float]], *
 
 def write_model(src: str, dst: str, values: dict[str, float], units: dict[str, str], note: str) -> None:
     """Copy model file ``src`` to ``dst`` with parameter values replaced, comments kept (tomlkit), atomically."""
-    import os
-    import tempfile
-
     import tomlkit
 
     doc = tomlkit.parse(Path(src).read_text())
@@ -255,8 +252,6 @@ def write_model(src: str, dst: str, values: dict[str, float], units: dict[str, s
             # keep a provenance comment that already says it is calibrated; otherwise say so
             tag = com if "calibrated" in com else (f"{com}; {note}" if com else note)
             item.comment(tag)
-    d = os.path.dirname(os.path.abspath(dst))
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".calib.", suffix=".toml")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(tomlkit.dumps(doc))
-    os.replace(tmp, dst)
+    from .report import atomic_write
+
+    atomic_write(dst, tomlkit.dumps(doc), option="--out")

@@ -4,6 +4,7 @@ naming the file/component/port/parameter, exit code 2, no traceback."""
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 
 from .cli_freq import register as register_frequency_commands
@@ -74,8 +75,11 @@ def cmd_modal(args) -> int:
 
 # --------------------------------------------------------------------------- equations
 def cmd_equations(args) -> int:
-    from .equations import render
+    from .equations import equations, render
 
+    if args.json:
+        dump_json(equations(args.file, latex=args.latex))
+        return 0
     print(render(args.file, latex=args.latex))
     return 0
 
@@ -183,11 +187,41 @@ def cmd_components(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from .system import mechanical
+    """Validate any network: the mechanical DOFs if it has mechanical nodes; if it has hydraulic
+    nodes, the structure (every node has a path to a pressure reference), the operating point at the
+    model's operating inputs and the small-signal network the frequency-domain commands use."""
+    from .model import load
 
-    cm = mechanical(args.file, use_cache=not args.no_cache)
-    print(f"{args.file}: OK -- {len(cm.dofs)} DOFs ({', '.join(cm.dofs)}), {len(cm.names)} parameters"
-          + (f"; condensed massless nodes: {', '.join(cm.condensed)}" if cm.condensed else ""))
+    model = load(args.file)
+    mech = [n for n in model.nodes if model.node_kind[n].mechanical]
+    hyd = [n for n in model.nodes if not model.node_kind[n].mechanical]
+    out = {"file": str(args.file), "model": model.name, "ok": True, "parameters": len(model.symbols),
+           "dofs": [], "condensed": [], "hydraulic_nodes": hyd}
+    if mech:
+        from .system import mechanical
+
+        cm = mechanical(model, use_cache=not args.no_cache)
+        out["dofs"], out["condensed"] = list(cm.dofs), list(cm.condensed)
+    if hyd:
+        from .characteristic import default_inputs
+        from .frequency import network
+
+        cn = network(model, "coupled", default_inputs(model), use_cache=not args.no_cache)
+        out["unknowns"] = list(cn.unknowns)
+        out["operating_inputs"] = {k: float(v) for k, v in cn.op.inputs.items()}
+        out["operating_point"] = {k: float(v) for k, v in cn.op.as_dict().items() if k in hyd}
+    if args.json:
+        dump_json(out)
+        return 0
+    n = len(out["dofs"])
+    text = (f"{n} DOFs ({', '.join(out['dofs'])})" if n else "no mechanical DOFs") + f", {out['parameters']} parameters"
+    if out["condensed"]:
+        text += f"; condensed massless nodes: {', '.join(out['condensed'])}"
+    if hyd:
+        inp = ", ".join(f"{k} = {v:g}" for k, v in out["operating_inputs"].items())
+        text += (f"; {len(hyd)} hydraulic nodes, {len(out['unknowns'])} small-signal unknowns, operating point solved"
+                 + (f" at {inp} (SI)" if inp else ""))
+    print(f"{args.file}: OK -- {text}")
     return 0
 
 
@@ -221,7 +255,7 @@ def _core_parser():
         p.set_defaults(fn=fn)
         return p
 
-    add("check", cmd_check, "validate a model file and list its DOFs")
+    add("check", cmd_check, "validate a model file: its DOFs and, with hydraulics, its operating point and network")
     add("matrices", cmd_matrices, "mass, damping and stiffness matrices at the file's parameter values (SI)")
     p = add("modal", cmd_modal, "natural frequencies, damping ratios, mode shapes, energy fractions")
     p.add_argument("--plot", metavar="PATH.png", help="draw the mode shapes")
@@ -236,6 +270,7 @@ def _core_parser():
     p.add_argument("--out", metavar="NEW.toml", help="write the calibrated model (comments kept)")
     p.add_argument("--starts", type=int, default=1, help="multi-start: number of starting points (first = file values)")
     p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(outputs={"out": ("toml",)})
     add("components", cmd_components, "list the component library", file=False)
     # analyses that live in their own modules register their subcommands here
     register_frequency_commands(add)
@@ -276,6 +311,116 @@ def _needs_plugins(argv, sub) -> bool:
     return getattr(sub.choices[cmd], "form_action", None) is not None
 
 
+#: an option value that is a negative number (any notation, a unit may follow: ``-1e9``, ``-.5``,
+#: ``-3deg``, ``-inf``) -- argparse alone reads ``-1e9`` as an option
+_NEGATIVE = re.compile(r"^-(\.?\d|inf\b|infinity\b|nan\b)", re.IGNORECASE)
+
+
+def _protect_negative_numbers(argv: list[str]) -> tuple[list[str], set[str]]:
+    """``argv`` with every negative number prefixed by a space (argparse then takes it as a value;
+    ``float`` ignores the space), and the set of protected texts (see :func:`_unprotect`)."""
+    out, protected = [], set()
+    for a in argv:
+        if a == "--":
+            out.append(a)
+            continue
+        if _NEGATIVE.match(a):
+            protected.add(a)
+            out.append(" " + a)
+        else:
+            out.append(a)
+    return out, protected
+
+
+def _unprotect(args, protected: set[str]) -> None:
+    """Undo :func:`_protect_negative_numbers` on the parsed string values."""
+    if not protected:
+        return
+
+    def fix(v):
+        if isinstance(v, str):                  # the value, or an action's text ending in it ("twist= -1deg")
+            for p in protected:
+                if v.endswith(" " + p):
+                    return v[: -len(p) - 1] + p
+            return v
+        if isinstance(v, list):
+            return [fix(x) for x in v]
+        if isinstance(v, tuple):
+            return tuple(fix(x) for x in v)
+        return v
+
+    for k, v in vars(args).items():
+        setattr(args, k, fix(v))
+
+
+def _check_numbers(args) -> None:
+    """Every number option is finite (argparse's ``float`` reads ``inf`` and ``nan``)."""
+    import math
+
+    for k, v in vars(args).items():
+        vals = v if isinstance(v, (list, tuple)) else [v]
+        for x in vals:
+            if isinstance(x, float) and not math.isfinite(x):
+                raise ModelError(f"must be a finite number, got {x!r}", where="--" + k.replace("_", "-"))
+
+
+def _check_outputs(args) -> None:
+    """Every output path of the command checked before any work (:func:`hpsnet.report.check_output`):
+    the command's declared ``outputs`` (``{dest: formats | "dir"}``), and ``--plot``/``--map`` images."""
+    from .report import PLOT_FORMATS, check_output, check_output_dir
+
+    spec = dict(getattr(args, "outputs", None) or {})
+    for dest in ("plot", "map"):
+        spec.setdefault(dest, PLOT_FORMATS)
+    for dest, formats in spec.items():
+        path = getattr(args, dest, None)
+        if path is None:
+            continue
+        option = "--" + dest.replace("_", "-")
+        if formats == "dir":
+            check_output_dir(path, option=option)
+        else:
+            check_output(path, formats, option=option)
+
+
+def _run(args) -> int:
+    """The command, its output paths checked first; NumPy's floating-point warnings are not printed
+    (a problem they announce is reported as the one-line error, or is harmless)."""
+    import warnings
+
+    _check_numbers(args)
+    _check_outputs(args)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            import numpy as np
+        except ImportError:  # pragma: no cover - a core dependency
+            return int(args.fn(args) or 0)
+        with np.errstate(all="ignore"):
+            return int(args.fn(args) or 0)
+
+
+def _one_line(text: str) -> str:
+    """``text`` with control characters and line or paragraph separators escaped (a message quoting
+    the user's input stays on one line)."""
+    import unicodedata
+
+    out = []
+    for ch in str(text):
+        if ch == "\t":
+            out.append(" ")
+        elif unicodedata.category(ch) in ("Cc", "Cf", "Zl", "Zp", "Cs"):
+            out.append(ascii(ch)[1:-1])
+        else:
+            out.append(ch)
+    return "".join(out)
+
+
+def _error(exc) -> int:
+    print(f"hpsnet: error: {_one_line(exc)}", file=sys.stderr)
+    return 2
+
+
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ap, sub, add = _core_parser()
@@ -283,22 +428,24 @@ def main(argv=None) -> int:
         if _needs_plugins(argv, sub):        # lazily: `hpsnet modal` never scans the entry points
             _extend(sub, add)
     except ModelError as exc:
-        print(f"hpsnet: error: {exc}", file=sys.stderr)
-        return 2
+        return _error(exc)
+    argv, protected = _protect_negative_numbers(argv)
     args = ap.parse_args(argv)
+    _unprotect(args, protected)
     if not getattr(args, "fn", None):
         ap.print_help()
         return 2
     try:
-        return int(args.fn(args) or 0)
+        return _run(args)
     except ModelError as exc:
-        print(f"hpsnet: error: {exc}", file=sys.stderr)
-        return 2
+        return _error(exc)
     except KeyboardInterrupt:
         print("hpsnet: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as exc:               # a file the command reads or writes: one line, never a traceback
+        return _error(f"{str(exc.filename) + ': ' if exc.filename else ''}{exc.strerror or exc}")
 
 
 if __name__ == "__main__":  # pragma: no cover

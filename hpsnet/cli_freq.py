@@ -36,20 +36,51 @@ def _rect(args):
     return (re0, re1, im0, im1)
 
 
+def _options(rect) -> str:
+    re0, re1, im0, im1 = rect
+    return f"--re {re0:g} {re1:g} --im {im0:g} {im1:g}"
+
+
+def cli_message(exc, rect) -> str:
+    """A root-search error in the command line's terms: the options that change what it advises
+    (``--re``/``--im``, ``--max-roots``) with values inside the window."""
+    msg = str(exc)
+    shift = getattr(exc, "edge_shift", None)
+    if shift is not None:
+        par, (out, inward) = shift
+        k = ("re_min", "re_max", "im_min", "im_max").index(par)
+        alts = []
+        for v in (out, inward):
+            r = list(rect)
+            r[k] = v
+            if r[0] < r[1] and r[2] < r[3]:
+                alts.append(_options(r))
+        head = msg.split(" Shift that edge", 1)[0]
+        return head + (f" Shift that edge slightly, e.g. {' or '.join(alts)}." if alts else " Shift that edge slightly.")
+    many = getattr(exc, "too_many", None)
+    if many is not None:
+        n, limit, sug = many
+        return (f"{n} roots in the rectangle, more than --max-roots {limit}; use a smaller rectangle, e.g. "
+                f"{_options(sug)}, or give --max-roots {n}")
+    return msg
+
+
 def search(prov, rect, progress=None, max_roots=200):
     from .roots import RootSearchError, find_roots
 
+    if max_roots < 1:
+        raise ModelError(f"must be >= 1, got {max_roots}", where="--max-roots")
     try:
         return find_roots(lambda s: prov.T(s), lambda s: prov.dT(s), rect, progress=progress, max_roots=max_roots)
     except RootSearchError as exc:
-        raise ModelError(str(exc)) from None
+        raise ModelError(cli_message(exc, rect)) from None
 
 
 # --------------------------------------------------------------------------- roots
 def cmd_roots(args) -> int:
     rect = _rect(args)
     prov = _provider(args)
-    res = search(prov, rect, _say(args))
+    res = search(prov, rect, _say(args), max_roots=args.max_roots)
     roots = res.pairs() if args.pairs else res.roots
     resid = {complex(r): float(x) for r, x in zip(res.roots, res.residuals)}
     rows = [{"re": float(r.real), "im": float(r.imag), "frequency_hz": float(abs(r.imag) / TWO_PI), "residual": resid.get(complex(r), float("nan"))}
@@ -191,7 +222,7 @@ def cmd_sweep(args) -> int:
         factors = sorted(set(factors) | {1.0})
     rect = _rect(args)
     say = _say(args)
-    res = search(prov, rect, say)
+    res = search(prov, rect, say, max_roots=args.max_roots)
     roots = res.pairs()
     roots = roots[roots.imag > 0] if len(roots) else roots
     if say:
@@ -221,6 +252,7 @@ def register(add) -> None:
     p.add_argument("--subsystem", choices=("coupled", "hydraulic"), default="coupled")
     p.add_argument("--pairs", action="store_true", help="report conjugate pairs once (Im >= 0)")
     p.add_argument("--map", metavar="PATH.png", help="draw log|det| over the rectangle with the roots marked")
+    p.add_argument("--max-roots", type=int, default=200, metavar="N", help="refuse rectangles holding more roots (default 200)")
     common(p)
     p = add("shape", cmd_shape, "mode shape (mechanical DOFs and hydraulic pressures) and sensitivities at a root")
     p.add_argument("--root", nargs=2, type=float, metavar=("RE", "IM"), required=True)
@@ -232,4 +264,5 @@ def register(add) -> None:
     p.add_argument("--factors", default="0.7:1.3:7", help="FROM:TO:COUNT (default 0.7:1.3:7)")
     p.add_argument("--re", nargs=2, type=float, default=(-200.0, 1.0), metavar=("MIN", "MAX"))
     p.add_argument("--im", nargs=2, type=float, default=(1.0, 3500.0), metavar=("MIN", "MAX"))
+    p.add_argument("--max-roots", type=int, default=200, metavar="N", help="refuse rectangles holding more roots (default 200)")
     common(p)

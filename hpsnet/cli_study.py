@@ -94,6 +94,7 @@ def register(add) -> None:
     p.add_argument("--plot", default=None, metavar="PATH.png", help="histograms, scatter plots, Sobol ST bars")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--chunk", type=int, default=None, metavar="N", help=argparse_suppress())
+    p.set_defaults(outputs={"out": "dir"})     # checked before any work (hpsnet.report.check_output_dir)
     for a in p._actions:              # the positional is the study file, not a model file
         if a.dest == "file":
             a.help = "study file (TOML; see hpsnet.study)"

@@ -1,6 +1,6 @@
 """``hpsnet simulate``: time-domain simulation of a model file under a scenario.
 
-    hpsnet simulate FILE --scenario NAME [--t-end T] [--out PATH.csv|.npz] [--plot PATH.png] [--json]
+    hpsnet simulate FILE --scenario NAME [--t-end T] [--sample-rate HZ] [--out PATH.csv|.npz] [--plot PATH.png] [--json]
 
 The result has a column per DOF (angle/displacement under its name, velocity
 as ``NAME.v``), per hydraulic node pressure (node id), per reaction of a
@@ -30,15 +30,24 @@ def cmd_simulate(args) -> int:
     from .report import dump_json, table
     from .timedomain import IntegrationError, compiled, integrate, partial_path
 
+    from .timedomain.integrate import check_grid
+
     if args.t_end is not None and not args.t_end > 0:
         raise ModelError(f"t_end must be > 0, got {args.t_end:g}", file=args.file, where="--t-end")
-    if args.out and not args.out.endswith((".csv", ".npz")):
-        raise ModelError(f"--out must end in .csv or .npz, got {args.out!r}", where="--out")
+    if args.sample_rate is not None and not args.sample_rate > 0:
+        raise ModelError(f"the sample rate must be > 0 Hz, got {args.sample_rate:g}", file=args.file, where="--sample-rate")
     say = _say(not args.quiet)
     ct = compiled(args.file, args.scenario, t_end=args.t_end, use_cache=not args.no_cache)
     sc = ct.scenario
     if args.method:
         sc.method = args.method
+    if args.sample_rate is not None:
+        sc.sample_rate = float(args.sample_rate)
+    check_grid(ct, sc)                      # before any work: the output grid fits in memory
+    if args.plot:                           # ... and the panels name signals of the result
+        from .plots_time import check_panels
+
+        check_panels(sc, ct.columns, file=args.file)
     prob = ct.problem()
     progress = say if sc.t_end > 0 else None
     try:
@@ -87,7 +96,10 @@ def _register_simulate(add) -> None:
     p.add_argument("--out", metavar="PATH.csv|.npz", help="write the signals (header t,<signal>,...)")
     p.add_argument("--plot", metavar="PATH.png", help="draw the scenario's panels")
     p.add_argument("--method", choices=("Rodas", "Radau", "BDF", "LSODA"), default=None, help="integrator (default: the scenario's, else Rodas)")
+    p.add_argument("--sample-rate", type=float, default=None, metavar="HZ",
+                   help="output grid [Hz] (overrides the scenario's sample_rate; default 20000)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(outputs={"out": ("csv", "npz")})
 
 
 # =========================================================================== post-processing subcommands

@@ -26,19 +26,16 @@ def _names(sysm, latex: bool) -> dict:
     return out
 
 
-def render(path: str, *, latex: bool = False) -> str:
+def equations(path, *, latex: bool = False) -> dict:
+    """The equations of motion as data: ``{"model", "dofs": [{"dof", "lhs", "rhs"}], "condensed"}``, each
+    side as sympy text (``latex``: LaTeX) -- what :func:`render` prints and ``equations --json`` gives."""
     import sympy as sp
 
     from .system import symbolic
 
     model, sysm = symbolic(path)
     names = _names(sysm, latex)
-    acc = {a: (u, d) for a, u, d in zip(sysm.udd, sysm.u, sysm.dofs)}
-    lines = []
-    if not latex:
-        lines.append(f"# {model.name}: equations of motion, one per DOF ({len(sysm.dofs)} DOFs); x' = dx/dt, x'' = d²x/dt²")
-    else:
-        lines.append(r"\begin{align}")
+    rows = []
     for d, ua in zip(sysm.dofs, sysm.udd):
         lhs, rhs = [], []
         for comp, expr in sysm.contributions[d]:
@@ -55,11 +52,26 @@ def render(path: str, *, latex: bool = False) -> str:
         L = sp.Add(*lhs, evaluate=False) if lhs else sp.Integer(0)
         R = sp.Add(*rhs, evaluate=False) if rhs else sp.Integer(0)
         if latex:
-            lines.append(rf"  {sp.latex(L, symbol_names=names)} &= {sp.latex(R, symbol_names=names)} \\ % {d}")
+            rows.append({"dof": d, "lhs": sp.latex(L, symbol_names=names), "rhs": sp.latex(R, symbol_names=names)})
         else:
-            lines.append(f"{d}:  {sp.sstr(L)} = {sp.sstr(R)}")
+            rows.append({"dof": d, "lhs": sp.sstr(L), "rhs": sp.sstr(R)})
+    return {"model": model.name, "dofs": rows, "condensed": list(sysm.condensed)}
+
+
+def render(path: str, *, latex: bool = False) -> str:
+    eq = equations(path, latex=latex)
+    lines = []
+    if not latex:
+        lines.append(f"# {eq['model']}: equations of motion, one per DOF ({len(eq['dofs'])} DOFs); x' = dx/dt, x'' = d²x/dt²")
+    else:
+        lines.append(r"\begin{align}")
+    for r in eq["dofs"]:
+        if latex:
+            lines.append(rf"  {r['lhs']} &= {r['rhs']} \\ % {r['dof']}")
+        else:
+            lines.append(f"{r['dof']}:  {r['lhs']} = {r['rhs']}")
     if latex:
         lines.append(r"\end{align}")
-    if sysm.condensed:
-        lines.append(("% " if latex else "# ") + f"massless nodes condensed statically: {', '.join(sysm.condensed)}")
+    if eq["condensed"]:
+        lines.append(("% " if latex else "# ") + f"massless nodes condensed statically: {', '.join(eq['condensed'])}")
     return "\n".join(lines)

@@ -88,13 +88,53 @@ def mac(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return num / np.where(den > 0, den, 1.0)
 
 
+#: ω² below this many ulps of the largest ω² cannot be told from 0 (eigh's absolute accuracy)
+RESOLUTION_ULPS = 1e3
+
+
 def undamped(M: np.ndarray, K: np.ndarray, rigid_tol: float = 1e-9):
-    """(ω², unit-max shapes, rigid mask) sorted by frequency."""
+    """(ω², unit-max shapes, rigid mask) sorted by frequency.
+
+    A mode is rigid when ω² ≤ ``rigid_tol``·ω²_max *and* the stiffness matrix has a rigid-body motion
+    for it: the nullity of K scaled to unit diagonal (a count that does not depend on how far apart
+    the stiffnesses are).  A soft mode above eigh's resolution (``RESOLUTION_ULPS`` ulps of ω²_max)
+    keeps its ω²; one below it with no rigid-body motion behind it means the model's values span more
+    than double precision resolves (k = 1e150 with J = 1e-150): :class:`~hpsnet.errors.AnalysisError`,
+    never a rigid 0 Hz mode.  Non-finite matrices and an indefinite mass matrix are errors too.
+    """
+    from .errors import AnalysisError
+
+    for name, A in (("mass", M), ("stiffness", K)):
+        if not np.all(np.isfinite(A)):
+            raise AnalysisError(f"the {name} matrix has non-finite entries (values overflow double precision)")
     K = 0.5 * (K + K.T)
     M = 0.5 * (M + M.T)
-    w2, phi = sla.eigh(K, M)
-    wmax = max(float(np.max(np.abs(w2))), 1e-300)
+    try:
+        w2, phi = sla.eigh(K, M)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise AnalysisError(f"the modal eigenproblem cannot be solved ({exc}); is every DOF given an inertia?") from None
+    if not np.all(np.isfinite(w2)):
+        raise AnalysisError("the modal eigenproblem gives non-finite frequencies: the stiffness and inertia values "
+                            "span more than double precision resolves")
+    wmax = max(float(np.max(np.abs(w2))) if w2.size else 0.0, 1e-300)
     rigid = w2 <= rigid_tol * wmax
+    if np.any(rigid):
+        d = np.sqrt(np.abs(np.diag(K)))
+        d = np.where(d > 0, 1.0 / np.where(d > 0, d, 1.0), 1.0)
+        Ks = K * d[:, None] * d[None, :]
+        ev = np.linalg.eigvalsh(Ks)
+        nullity = int(np.sum(np.abs(ev) <= RESOLUTION_ULPS * len(ev) * np.finfo(float).eps * max(1.0, float(np.max(np.abs(ev))))))
+        flagged = np.flatnonzero(rigid)
+        extra = flagged[np.argsort(w2[flagged], kind="stable")][nullity:]       # the largest ω² of the flagged
+        floor = RESOLUTION_ULPS * np.finfo(float).eps * wmax
+        for k in extra:
+            if w2[k] > floor:
+                rigid[k] = False          # a soft mode, resolved: keep its frequency
+            else:
+                raise AnalysisError(
+                    "the stiffness and inertia values span too many decades for a double-precision modal analysis: "
+                    f"a mode at ω² = {w2[k]:.3g} 1/s² is below its resolution next to ω²_max = {wmax:.3g} 1/s² "
+                    f"(ratio {wmax / max(abs(w2[k]), 1e-300):.1e}) and is no rigid-body motion; check the extreme values")
     w2 = np.where(rigid, 0.0, w2)
     order = np.argsort(w2, kind="stable")
     return w2[order], phi[:, order], rigid[order]

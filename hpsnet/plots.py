@@ -4,7 +4,7 @@ from __future__ import annotations
 import io
 
 from .errors import ModelError
-from .report import atomic_write
+from .report import PLOT_FORMATS, atomic_write, check_output
 
 
 def pyplot():
@@ -18,10 +18,11 @@ def pyplot():
     return plt
 
 
-def save(fig, path: str) -> None:
+def save(fig, path: str, *, tight: bool = True) -> None:
+    """Draw ``fig`` to ``path`` in the format its extension names (:data:`~hpsnet.report.PLOT_FORMATS`)."""
+    fmt = check_output(path, PLOT_FORMATS, option="--plot")
     buf = io.BytesIO()
-    fmt = path.rsplit(".", 1)[-1].lower() if "." in path else "png"
-    fig.savefig(buf, format=fmt, dpi=110, bbox_inches="tight")
+    fig.savefig(buf, format=fmt, dpi=110, **({"bbox_inches": "tight"} if tight else {}))
     atomic_write(path, buf.getvalue())
 
 

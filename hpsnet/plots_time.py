@@ -15,19 +15,27 @@ def default_panels(res, sc) -> list[list[str]]:
     return [[c] for c in res.columns[:4]]
 
 
-def plot_result(res, sc, path, title=""):
-    """Stacked time panels (thesis Figs 4.12-4.14 style), written atomically as PNG (110 dpi)."""
-    import io
+def check_panels(sc, columns, file=None) -> list[list[str]]:
+    """The panels :func:`plot_result` draws for a result with ``columns``; an unknown signal is an error
+    (``hpsnet simulate`` checks this before the run)."""
+    from types import SimpleNamespace
 
-    from .report import atomic_write
-
-    plt = pyplot()
-    panels = default_panels(res, sc)
+    columns = list(columns)
+    panels = default_panels(SimpleNamespace(columns=columns), sc)
     for panel in panels:
         for name in panel:
-            if name not in res.columns:
-                raise ModelError(f"unknown signal {name!r} in a plot panel; signals: {', '.join(res.columns)}",
-                                 where=f"[scenarios.{sc.name}] plot")
+            if name not in columns:
+                raise ModelError(f"unknown signal {name!r} in a plot panel; signals: {', '.join(columns)}",
+                                 file=file, where=f"[scenarios.{sc.name}] plot")
+    if not panels:
+        raise ModelError("nothing to plot: the result has no signals", file=file, where=f"[scenarios.{sc.name}] plot")
+    return panels
+
+
+def plot_result(res, sc, path, title=""):
+    """Stacked time panels (thesis Figs 4.12-4.14 style), written atomically (110 dpi, the format of the extension)."""
+    plt = pyplot()
+    panels = check_panels(sc, res.columns)
     fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.2 * len(panels) + 0.6), sharex=True, squeeze=False)
     for ax, panel in zip(axes[:, 0], panels):
         for k, name in enumerate(panel):
@@ -38,10 +46,10 @@ def plot_result(res, sc, path, title=""):
     if title:
         axes[0, 0].set_title(title)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    atomic_write(path, buf.getvalue())
+    try:
+        save(fig, path, tight=False)
+    finally:
+        plt.close(fig)
 
 
 def plot_sweep(rows, peak, path, title=""):

@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import stat
 import sys
 import tempfile
 
@@ -52,18 +53,130 @@ def _default(o):
     raise TypeError(type(o).__name__)
 
 
-def atomic_write(path: str, data: bytes | str) -> None:
-    """Write a file so that it is either complete or absent (temp file + rename)."""
-    d = os.path.dirname(os.path.abspath(path)) or "."
-    os.makedirs(d, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=d, prefix=".hpsnet.", suffix=os.path.splitext(path)[1])
+#: the image formats every ``--plot`` / ``--map`` writes (matplotlib's, by the file's extension)
+PLOT_FORMATS = ("png", "pdf", "svg")
+
+
+def _extension(path: str) -> str:
+    base = os.path.basename(path)
+    return base.rsplit(".", 1)[-1].lower() if "." in base.strip(".") else ""
+
+
+def check_output(path, formats=(), *, option: str = "--out") -> str:
+    """Check an output file before any work starts; returns its format (the extension, lower case).
+
+    The path names a file (not an existing directory, not a device), its extension is one of
+    ``formats`` (empty: any), and its directory exists, is a directory and is writable (probed by
+    creating and removing a temporary file there).  Anything wrong: a one-line
+    :class:`~hpsnet.errors.ModelError` naming ``option``.
+    """
+    from .errors import ModelError
+
+    path = os.fspath(path)
+    if not path or not path.strip():
+        raise ModelError("the output path is empty", where=option)
+    if "\0" in path:
+        raise ModelError(f"{path!r} is not a valid path", where=option)
+    ext = _extension(path)
+    d = path
+    if formats and ext not in formats:
+        listed = ", ".join(formats)
+        got = f"'.{ext}'" if ext else "no extension"
+        raise ModelError(f"{path!r}: unknown output format ({got}); this option writes {listed}", where=option)
     try:
-        with os.fdopen(fd, "wb" if isinstance(data, bytes) else "w") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
+        if os.path.isdir(path):
+            raise ModelError(f"{path!r} is a directory; give a file name", where=option)
+        if os.path.lexists(path) and not os.path.isfile(path):
+            raise ModelError(f"{path!r} exists and is not a regular file", where=option)
+        d = os.path.dirname(os.path.abspath(path))
+        if not os.path.exists(d):
+            raise ModelError(f"{path!r}: the directory {d!r} does not exist", where=option)
+        if not os.path.isdir(d):
+            raise ModelError(f"{path!r}: {_first_file(d)!r} is a file, not a directory", where=option)
+        fd, probe = tempfile.mkstemp(dir=d, prefix=".hpsnet-probe.")
+        os.close(fd)
+        os.unlink(probe)
+    except ModelError:
         raise
+    except OSError as exc:
+        raise ModelError(f"{path!r}: cannot create a file in {d!r}: {exc.strerror or exc}", where=option) from None
+    except ValueError as exc:          # e.g. an embedded NUL byte
+        raise ModelError(f"{path!r} is not a valid path ({exc})", where=option) from None
+    return ext
+
+
+def check_output_dir(path, *, option: str = "--out") -> None:
+    """Check an output directory before any work starts: an existing directory, or one that can be
+    created (its nearest existing ancestor is a writable directory)."""
+    from .errors import ModelError
+
+    path = os.fspath(path)
+    if not path or not path.strip():
+        raise ModelError("the output directory is empty", where=option)
+    d = path
+    try:
+        d = os.path.abspath(path)
+        if os.path.exists(d) and not os.path.isdir(d):
+            raise ModelError(f"{path!r} exists and is not a directory", where=option)
+        while not os.path.exists(d):
+            d = os.path.dirname(d)
+        if not os.path.isdir(d):
+            raise ModelError(f"{path!r}: {d!r} is a file, not a directory", where=option)
+        fd, probe = tempfile.mkstemp(dir=d, prefix=".hpsnet-probe.")
+        os.close(fd)
+        os.unlink(probe)
+    except ModelError:
+        raise
+    except OSError as exc:
+        raise ModelError(f"{path!r}: cannot create a file in {d!r}: {exc.strerror or exc}", where=option) from None
+    except ValueError as exc:
+        raise ModelError(f"{path!r} is not a valid path ({exc})", where=option) from None
+
+
+def _first_file(d: str) -> str:
+    """The ancestor of ``d`` (or ``d``) that exists as a non-directory."""
+    while d and not os.path.exists(d):
+        d = os.path.dirname(d)
+    return d
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def atomic_write(path: str, data: bytes | str, *, option: str | None = None) -> None:
+    """The one writer of every output file: either complete or absent (a temporary file in the
+    same directory, then ``os.replace``), with the mode a plain ``open`` would give (0o666 minus
+    the umask; an existing file keeps its mode).  Missing parent directories are created.
+    Any OS error becomes a one-line :class:`~hpsnet.errors.ModelError` (the temporary file removed).
+    """
+    from .errors import ModelError
+
+    path = os.fspath(path)
+    target = os.path.realpath(path) if os.path.islink(path) else path
+    tmp = None
+    try:
+        if os.path.isdir(target):
+            raise IsADirectoryError(21, "Is a directory")
+        d = os.path.dirname(os.path.abspath(target)) or "."
+        os.makedirs(d, exist_ok=True)
+        try:
+            mode = stat.S_IMODE(os.stat(target).st_mode)
+        except FileNotFoundError:
+            mode = 0o666 & ~_umask()
+        fd, tmp = tempfile.mkstemp(dir=d, prefix=".hpsnet.", suffix=os.path.splitext(target)[1])
+        with os.fdopen(fd, "wb" if isinstance(data, bytes) else "w", **({} if isinstance(data, bytes) else {"encoding": "utf-8"})) as fh:
+            os.fchmod(fh.fileno(), mode)
+            fh.write(data)
+        os.replace(tmp, target)
+        tmp = None
+    except OSError as exc:
+        raise ModelError(f"cannot write {path!r}: {exc.strerror or exc}", where=option) from None
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass

@@ -258,15 +258,15 @@ def test_no_components(write_model, capsys):
 
 
 def test_bad_expression_in_source(write_model, capsys):
-    p = write_model(GOOD + '\n[components.drv]\ntype = "rotational.TorqueSource"\ntau = "2 + foo*t"\n'
-                    '\n[[connections]]\nports = ["drv.flange", "wheel.flange"]\n')
+    p = write_model(GOOD.replace('"wheel.flange", "shaft.a"', '"wheel.flange", "shaft.a", "drv.flange"')
+                    + '\n[components.drv]\ntype = "rotational.TorqueSource"\ntau = "2 + foo*t"\n')
     run_bad(capsys, p, "drv", "'tau'", "foo")
 
 
 def test_bad_expression_in_source_names_component(write_model, capsys):
     """The message names the component, the parameter and the unknown name."""
-    p = write_model(GOOD + '\n[components.drv]\ntype = "rotational.TorqueSource"\ntau = "2 + foo*t"\n'
-                    '\n[[connections]]\nports = ["drv.flange", "wheel.flange"]\n')
+    p = write_model(GOOD.replace('"wheel.flange", "shaft.a"', '"wheel.flange", "shaft.a", "drv.flange"')
+                    + '\n[components.drv]\ntype = "rotational.TorqueSource"\ntau = "2 + foo*t"\n')
     assert main(["check", str(p)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("hpsnet: error: ") and "Traceback" not in err

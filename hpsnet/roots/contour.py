@@ -363,13 +363,17 @@ class ContourSearch:
                  "left": ("re_min", re0, -1), "right": ("re_max", re1, 1)}
         if edge in names:
             par, val, sgn = names[edge]
-            side = self.H if edge in ("left", "right") else self.W
+            # the shift is a fraction of the extent the edge moves along (Re for left/right), so the
+            # inward value stays inside the rectangle
+            side = self.W if edge in ("left", "right") else self.H
             step = 0.01 * max(abs(side), 1e-12)
-            return RootSearchError(
+            out, inward = float(f"{val + sgn * step:.6g}"), float(f"{val - sgn * step:.6g}")
+            exc = RootSearchError(
                 f"a root of det T lies on or near the {edge} edge of the rectangle, at "
                 f"s ~ {s:.10g}; the argument principle cannot be certified there. "
-                f"Shift that edge slightly (e.g. {par} = {val + sgn * step:.6g} "
-                f"or {val - sgn * step:.6g}).")
+                f"Shift that edge slightly (e.g. {par} = {out:.6g} or {inward:.6g}).")
+            exc.edge_shift = (par, (out, inward))
+            return exc
         return RootSearchError(
             f"the argument-principle count of the rectangle {self.rect} is not "
             f"consistent (phase and log-derivative integrals disagree near s ~ {s:.6g}); "

@@ -76,9 +76,12 @@ def find_roots(T: Callable, dT: Callable, rect, *, max_per_box: int = 6, tol: fl
             sug = (re0, re1, im0, im0 + frac * (im1 - im0))
         else:
             sug = (re0, re0 + frac * (re1 - re0), im0, im1)
-        raise RootSearchError(
+        sug = tuple(float(f'{v:.6g}') for v in sug)
+        exc = RootSearchError(
             f"{N} roots in the rectangle, more than max_roots={max_roots}; use a smaller "
-            f"rectangle, e.g. {tuple(float(f'{v:.6g}') for v in sug)}, or raise max_roots")
+            f"rectangle, e.g. {sug}, or raise max_roots")
+        exc.too_many = (N, max_roots, sug)
+        raise exc
     if N == 0:
         return RootResult(np.zeros(0, complex), 0, search.ev.evaluations, np.zeros(0),
                           [(rect, 0)], np.zeros(0, int))

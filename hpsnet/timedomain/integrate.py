@@ -37,9 +37,40 @@ from .result import IntegrationError, Result
 from .scenario import Scenario
 
 
-def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: str | None = None, rk4_step: float | None = None) -> Result:
+#: the largest output grid a simulation allocates (states, algebraic unknowns and signals x samples x 8 bytes)
+GRID_LIMIT_BYTES = 2 * 1024 ** 3
+
+
+def _bytes(n: float) -> str:
+    for unit, f in (("TiB", 1024 ** 4), ("GiB", 1024 ** 3), ("MiB", 1024 ** 2)):
+        if n >= f:
+            return f"{n / f:.3g} {unit}"
+    return f"{n / 1024:.3g} KiB"
+
+
+def check_grid(ct, sc: Scenario) -> int:
+    """The number of output samples of ``sc`` for the compiled system ``ct``; a grid larger than
+    :data:`GRID_LIMIT_BYTES` is refused (a one-line :class:`~hpsnet.errors.ModelError`) before any work."""
+    from ..errors import ModelError
+
+    samples = math.floor(sc.t_end * sc.sample_rate + 1e-9) + 2 if math.isfinite(sc.t_end * sc.sample_rate) else math.inf
+    rows = len(ct.states) + len(getattr(ct, "algebraic", ()) or ()) + len(ct.columns) + 1
+    need = samples * rows * 8.0
+    if not need <= GRID_LIMIT_BYTES:
+        what = f"{samples:.3g} samples" if math.isfinite(samples) else "an unbounded number of samples"
+        raise ModelError(
+            f"the output grid would hold {what} x {rows} rows ({_bytes(need) if math.isfinite(need) else 'unbounded'}), "
+            f"more than the {_bytes(GRID_LIMIT_BYTES)} limit; lower the sample rate (--sample-rate HZ, or the "
+            f"scenario's sample_rate, now {sc.sample_rate:g} Hz) or shorten the run (--t-end, now {sc.t_end:g} s)",
+            file=ct.file, where=f"scenario {sc.name!r}")
+    return int(samples)
+
+
+def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: str | None = None, rk4_step: float | None = None,
+              keep_states: bool = False) -> Result:
     """Integrate ``prob`` over [0, sc.t_end]; raises :class:`IntegrationError` (with ``partial``) on failure."""
     ct = prob.ct
+    check_grid(ct, sc)
     method = method or sc.method
     y0 = initial_state(prob, sc) if y0 is None else np.asarray(y0, float)
     n = len(y0)
@@ -159,7 +190,8 @@ def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: st
         stats["initial_state"] = prob.initial_report
     Yk, Zk, tk = Ys[:, :filled], Zs[:, :filled], grid[:filled]
     data = prob.outputs(tk, Yk, Zk) if filled else np.zeros((len(ct.columns), 0))
-    res = Result(tk, list(ct.columns), data, complete=failure is None, stats=stats, t_reached=t_last if failure else t_end)
+    res = Result(tk, list(ct.columns), data, complete=failure is None, stats=stats, t_reached=t_last if failure else t_end,
+                 states=Yk.copy() if keep_states else None)
     if failure is not None:
         tf, msg, yf = failure
         culprit = _culprit(prob, tf, np.asarray(yf, float), scale)

@@ -86,7 +86,12 @@ def read_scenario(raw: dict, name: str | None, file: str | None = None, *, t_end
         v = tab.get(key, default)
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise ModelError(f"{key} must be a number, got {v!r}", file=file, where=f"{where} {key}")
-        v = float(v)
+        try:
+            v = float(v)
+        except OverflowError:           # a TOML integer beyond the float range
+            v = math.inf
+        if key in tab and not math.isfinite(v):
+            raise ModelError(f"{key} must be a finite number, got {v!r}", file=file, where=f"{where} {key}")
         if positive and not v > 0:
             raise ModelError(f"{key} must be > 0, got {v:g}", file=file, where=f"{where} {key}")
         return v
@@ -96,8 +101,8 @@ def read_scenario(raw: dict, name: str | None, file: str | None = None, *, t_end
             raise ModelError("t_end is missing (the simulated time in s)", file=file, where=where)
         te = num("t_end", None)
     else:
-        if not (isinstance(t_end, (int, float)) and t_end > 0):
-            raise ModelError(f"t_end must be > 0, got {t_end:g}", file=file, where="--t-end")
+        if not (isinstance(t_end, (int, float)) and t_end > 0 and math.isfinite(t_end)):
+            raise ModelError(f"t_end must be a finite number > 0, got {t_end:g}", file=file, where="--t-end")
         te = float(t_end)
         if "t_end" in tab:
             num("t_end", None)
@@ -136,6 +141,10 @@ def read_scenario(raw: dict, name: str | None, file: str | None = None, *, t_end
     ini = tab.get("initial", {})
     if not isinstance(ini, dict) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in ini.values()):
         raise ModelError("initial must be a table { \"state\" = number (SI), ... }", file=file, where=f"{where} initial")
+    for k, v in ini.items():
+        if not (abs(v) <= 1e200 if isinstance(v, float) else abs(v) <= 10 ** 200):
+            raise ModelError(f"must be a finite number of magnitude at most 1e200, got {v!r}", file=file,
+                             where=f"{where} initial {k!r}")
     sc.initial = {k: float(v) for k, v in ini.items()}
     sigs = _model_signals(raw)
     own = tab.get("signals", {})
