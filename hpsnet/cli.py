@@ -390,14 +390,18 @@ def _run(args) -> int:
 
     _check_numbers(args)
     _check_outputs(args)
+    import numpy as np
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         try:
-            import numpy as np
-        except ImportError:  # pragma: no cover - a core dependency
-            return int(args.fn(args) or 0)
-        with np.errstate(all="ignore"):
-            return int(args.fn(args) or 0)
+            with np.errstate(all="ignore"):
+                return int(args.fn(args) or 0)
+        except (OverflowError, ZeroDivisionError, FloatingPointError) as exc:
+            # the generated code of a model evaluated where its values leave the float range
+            raise ModelError(f"a computation left the range of floating point ({type(exc).__name__}: {exc}); "
+                             "the model's values or state are too extreme for this analysis",
+                             file=getattr(args, "file", None)) from None
 
 
 def _one_line(text: str) -> str:

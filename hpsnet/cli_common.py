@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from .plugins import BUILTIN_FORMS
 
@@ -54,3 +55,15 @@ def add_form(parser):
                                    "from the graph) or a form a plugin adds")
     parser.form_action = act          # marks the parser as taking forms (see hpsnet.cli)
     return act
+
+
+def progress_printer(enabled):
+    """A progress callback printing ``[hpsnet] msg`` lines on stderr, or None when not ``enabled``."""
+    if not enabled:
+        return None
+
+    def say(msg):
+        print(f"[hpsnet] {msg}", file=sys.stderr, flush=True)
+
+    return say
+

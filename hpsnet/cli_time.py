@@ -14,16 +14,7 @@ import sys
 
 from . import cli_common
 from .errors import ModelError
-
-
-def _say(enabled):
-    if not enabled:
-        return None
-
-    def say(msg):
-        print(f"[hpsnet] {msg}", file=sys.stderr, flush=True)
-
-    return say
+from .cli_common import progress_printer as _say
 
 
 def cmd_simulate(args) -> int:

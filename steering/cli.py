@@ -12,16 +12,7 @@ the commands.
 from __future__ import annotations
 
 import sys
-
-def _say(enabled):
-    if not enabled:
-        return None
-
-    def say(msg):
-        print(f"[hpsnet] {msg}", file=sys.stderr, flush=True)
-
-    return say
-
+from hpsnet.cli_common import progress_printer as _say
 
 # --------------------------------------------------------------------------- the thesis form's options
 def form_arguments(parser) -> None:
