@@ -397,11 +397,13 @@ def _run(args) -> int:
         try:
             with np.errstate(all="ignore"):
                 return int(args.fn(args) or 0)
-        except (OverflowError, ZeroDivisionError, FloatingPointError) as exc:
-            # the generated code of a model evaluated where its values leave the float range
-            raise ModelError(f"a computation left the range of floating point ({type(exc).__name__}: {exc}); "
-                             "the model's values or state are too extreme for this analysis",
-                             file=getattr(args, "file", None)) from None
+        except (OverflowError, ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            # the generated code of a model evaluated where its values leave the float range, or a
+            # factorisation of the matrices made of them: the values are beyond what the analysis handles
+            what = "a linear-algebra step failed" if isinstance(exc, np.linalg.LinAlgError) else \
+                "a computation left the range of floating point"
+            raise ModelError(f"{what} ({type(exc).__name__}: {exc}); the model's values or state are too "
+                             "extreme for this analysis", file=getattr(args, "file", None)) from None
 
 
 def _one_line(text: str) -> str:
