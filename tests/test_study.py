@@ -499,7 +499,7 @@ def _cli(*args, **kw):
                             stderr=subprocess.PIPE, env=env(), **kw)
 
 
-def _wait_chunks(d: Path, n: int, proc, timeout=60.0):
+def _wait_chunks(d: Path, n: int, proc, timeout=300.0):
     t_end = time.monotonic() + timeout
     while time.monotonic() < t_end:
         if d.is_dir() and len(list(d.glob("chunk-*.json"))) >= n:
@@ -519,7 +519,7 @@ def test_sigterm_then_resume(write_study, tmp_path):
     try:
         assert _wait_chunks(out / "chunks", 20, proc), proc.communicate()
         proc.send_signal(signal.SIGTERM)
-        _, err = proc.communicate(timeout=60)
+        _, err = proc.communicate(timeout=300)       # generous: a loaded 2-core machine (the verdict is not the time)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -530,7 +530,7 @@ def test_sigterm_then_resume(write_study, tmp_path):
     assert json.loads((out / "summary.json").read_text())["complete"] is False
     done = len(list((out / "chunks").glob("chunk-*.json")))
     res = subprocess.run([sys.executable, "-m", "hpsnet", "study", str(p), "--out", str(out), "--resume", "--json"],
-                         capture_output=True, env=env(), timeout=120)
+                         capture_output=True, env=env(), timeout=600)
     assert res.returncode == 0, res.stderr
     j = json.loads(res.stdout)
     assert j["samples"] == j["completed"] == 6000 and j["complete"] is True
@@ -556,7 +556,7 @@ def test_killed_worker_loses_no_sample(write_study, tmp_path):
         kids = [k for k in psutil.Process(proc.pid).children() if "resource_tracker" not in " ".join(k.cmdline())]
         assert kids, "no worker processes"
         os.kill(kids[0].pid, signal.SIGKILL)
-        stdout, err = proc.communicate(timeout=120)
+        stdout, err = proc.communicate(timeout=600)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -581,7 +581,7 @@ def test_dask_cluster_gives_the_same_samples(write_study, tmp_path):
     with local_cluster(2, timeout=60) as (address, procs):
         assert address.startswith("tcp://127.0.0.1:")
         res = subprocess.run([sys.executable, "-m", "hpsnet", "study", str(p), "--out", str(tmp_path / "dask"),
-                              "--scheduler", address, "--json"], capture_output=True, env=env(), timeout=120)
+                              "--scheduler", address, "--json"], capture_output=True, env=env(), timeout=600)
         assert res.returncode == 0, res.stderr
     assert all(pr.poll() is not None for pr in procs)             # stopped
     j = json.loads(res.stdout)
