@@ -109,6 +109,10 @@ def solve(F, J, x0, *, names, eq_names, probe, pins: dict | None = None, tol: fl
 
     v = x[ci].copy()
     Jv = Js(v)
+    if not np.all(np.isfinite(Jv)):
+        bad = sorted({names[cols[j]] for j in np.flatnonzero(~np.all(np.isfinite(Jv), axis=0))})[:5]
+        raise SteadyStateError("the steady-state equations are not finite at the start point (values beyond the float "
+                               f"range; unknowns affected: {', '.join(bad) or 'unknown'})")
     rs, cs = equilibrate(Jv)
     s = np.linalg.svd(rs[:, None] * Jv * cs[None, :], compute_uv=False)
     report.sv_ratio = float(s[-1] / s[0]) if s[0] > 0 else 0.0
