@@ -38,7 +38,10 @@ def code_version(libraries: tuple[str, ...] = ("components",)) -> str:
     h = hashlib.sha256()
     roots = [Path(__file__).parent]
     for lib in libraries:
-        spec = importlib.util.find_spec(lib)
+        try:
+            spec = importlib.util.find_spec(lib)
+        except (ImportError, ValueError):          # a missing parent package: the loader reports it
+            spec = None
         if spec and spec.submodule_search_locations:
             roots.extend(Path(p) for p in spec.submodule_search_locations)
     for root in roots:

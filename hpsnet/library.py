@@ -24,6 +24,20 @@ def _module(package: str, module: str):
     return importlib.import_module(f"{package}.{module}")
 
 
+def check_package(package: str) -> None:
+    """A one-line ModelError unless ``package`` (a ``[model] libraries`` entry) imports as a package."""
+    where = "[model] libraries"
+    try:
+        pkg = importlib.import_module(package)
+    except ModuleNotFoundError as exc:
+        raise ModelError(f"library {package!r} cannot be imported: no module named {exc.name!r} "
+                         "(install it, or put its folder on PYTHONPATH)", where=where) from None
+    except Exception as exc:  # noqa: BLE001 - the user's code failed to import: say so in one line
+        raise ModelError(f"library {package!r} failed to import: {exc.__class__.__name__}: {exc}", where=where) from None
+    if not hasattr(pkg, "__path__"):
+        raise ModelError(f"library {package!r} is a module, not a package (a folder of component modules)", where=where)
+
+
 @lru_cache(maxsize=None)
 def available(libraries: tuple[str, ...] = DEFAULT_LIBRARIES) -> tuple[str, ...]:
     """All type names the libraries offer, e.g. ``('rotational.Inertia', ...)``."""

@@ -256,6 +256,8 @@ def _build(raw: dict, fname: str, digest: str) -> Model:
     libs = meta.get("libraries", [])
     if not isinstance(libs, list) or not all(isinstance(x, str) and IDENT_DOTTED.match(x) for x in libs):
         raise ModelError("[model] libraries must be a list of importable package names, e.g. [\"mylib\"]", where="[model] libraries")
+    for lib in libs:
+        library.check_package(lib)
     libraries = tuple(libs) + library.DEFAULT_LIBRARIES
 
     comps_raw = raw.get("components")

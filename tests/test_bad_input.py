@@ -276,3 +276,13 @@ def test_bad_expression_in_source_names_component(write_model, capsys):
 def test_unknown_section_suggests(write_model, capsys):
     p = write_model(GOOD + '\n[parameter]\nx = 1\n')
     run_bad(capsys, p, "[parameter]", "'parameters'")
+
+
+@pytest.mark.parametrize("lib, words", [("hpsnet_no_such_library", ("cannot be imported", "hpsnet_no_such_library")),
+                                        ("hpsnet_no_such_parent.sub", ("cannot be imported", "hpsnet_no_such_parent")),
+                                        ("textwrap", ("is a module, not a package",))])
+def test_library_that_cannot_be_used(write_model, capsys, lib, words):
+    """A ``[model] libraries`` entry that is not an importable package: one line naming it (it was a
+    ModuleNotFoundError traceback)."""
+    p = write_model(f'[model]\nname = "m"\nlibraries = ["{lib}"]\n' + GOOD)
+    run_bad(capsys, p, "[model] libraries", *words)
