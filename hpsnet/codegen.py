@@ -79,17 +79,62 @@ def generate(name: str, params: list, outputs: list, *, extra_args: tuple = (), 
     return "\n".join(lines) + "\n"
 
 
-def compile_source(source: str, name: str):
-    """Turn generated source into a function (no sympy needed)."""
+_TABLE_REF = None
+
+
+def table_keys(source: str) -> list[str]:
+    """The keys of the lookup tables (:mod:`hpsnet.tables`) a generated source calls."""
+    import re
+
+    global _TABLE_REF
+    if _TABLE_REF is None:
+        _TABLE_REF = re.compile(r"_tables\[('[^'\\]*')\]")
+    if "_tables[" not in source:
+        return []
+    import ast
+
+    return list(dict.fromkeys(ast.literal_eval(m) for m in _TABLE_REF.findall(source)))
+
+
+def compile_source(source: str, name: str, tables=None):
+    """Turn generated source into a function (no sympy needed).
+
+    ``tables``: the lookup tables the source calls (``{key: Table}``, e.g. a model's
+    ``Model.tables`` values or a compiled form's own), resolved by their key; a key not given is
+    looked up among the tables loaded in this process (:func:`hpsnet.tables.registered`).
+    """
     import functools
     import math
 
     import numpy  # noqa: F401  (the generated code refers to numpy.*)
 
     namespace = {"numpy": np, "math": math, "functools": functools}   # sympy prints Min/Max via functools.reduce
+    keys = table_keys(source)
+    if keys:
+        namespace["_tables"] = resolve_tables(keys, tables, name)
     code = compile(source, f"<hpsnet-generated {name}>", "exec")
     exec(code, namespace)
     return namespace[name]
+
+
+def resolve_tables(keys, tables=None, what: str = "generated code") -> dict:
+    """``{key: Table}`` for ``keys``, from ``tables`` (a dict by key or by parameter, or an
+    iterable of tables) or else the tables loaded in this process."""
+    from .errors import ModelError
+    from .tables import registered
+
+    given = {}
+    if tables:
+        vals = tables.values() if isinstance(tables, dict) else tables
+        for t in vals:
+            given[t.key] = t
+    out = {}
+    for k in keys:
+        t = given.get(k) or registered(k)
+        if t is None:
+            raise ModelError(f"{what}: the lookup table {k.split('#')[0]!r} ({k}) is not loaded; load its model first")
+        out[k] = t
+    return out
 
 
 # =========================================================================== kernels
@@ -189,16 +234,25 @@ def generate_kernel(name: str, const_syms: list, var_syms: list, outputs: list) 
 
 class GeneratedFunctions:
     """Mixin for the compiled (cached) forms: ``sources`` holds generated code by name and
-    ``_fn(name)`` compiles it once per process; the compiled functions are not pickled."""
+    ``_fn(name)`` compiles it once per process; the compiled functions are not pickled.  The
+    lookup tables the sources call (:mod:`hpsnet.tables`) are pickled with the form and given to
+    :func:`compile_source`."""
 
     def __getstate__(self):
         d = dict(self.__dict__)
         d["_fns"] = {}
+        # the lookup tables the sources call travel with them (a cached form compiles without its model)
+        keys = [k for src in (self.sources or {}).values() for k in table_keys(src)]
+        if keys:
+            d["_tables"] = resolve_tables(list(dict.fromkeys(keys)), d.get("_tables"), type(self).__name__)
         return d
+
+    def __setstate__(self, d):
+        self.__dict__.update(d)        # unpickling the tables registers them
 
     def _fn(self, name):
         f = self._fns.get(name)
         if f is None:
-            f = self._fns[name] = compile_source(self.sources[name], name)
+            f = self._fns[name] = compile_source(self.sources[name], name, self.__dict__.get("_tables"))
         return f
 

@@ -15,7 +15,10 @@ A component class states, like a Modelica model:
   ``expr = 0``; the component's port flows are then the reactions, which do
   no virtual work), and ``eq.sym`` (the sympy module, for ``tanh`` & co.).
   Parameters are read as attributes (``self.k``) and are sympy symbols (or
-  numbers) while ``equations`` runs.
+  numbers) while ``equations`` runs; a table parameter (``Param(..., table=("m",))``)
+  is a callable: ``self.ratio(x)`` is the table at ``x`` (see :mod:`hpsnet.tables`;
+  ``self.ratio.integral(reciprocal=True)(x)`` = ∫_0^x dξ/N(ξ) and
+  ``self.ratio.inverse_integral(reciprocal=True)(phi)`` its inverse, 1-D).
 
 Flows marked ``linear=False`` (friction) are part of the nonlinear time-domain
 residual only; linear analyses leave them out (documented per component).
@@ -66,6 +69,7 @@ class Param:
     ``default``: value used when the file omits it (``None`` = required).
     ``positive``/``nonnegative``: bounds checked at load time.
     ``expression``: the value is an expression of ``t`` (sources), SI units.
+    ``table``: the value is a 1-D or 2-D lookup table of arguments with these SI units.
     """
 
     unit: str = ""
@@ -77,6 +81,11 @@ class Param:
     #: name of the model's ``[fluid]`` entry that supplies the value when the
     #: component omits it (``"density"``, ``"bulk_modulus"``, ...)
     fluid: str | None = None
+    #: a lookup table (:mod:`hpsnet.tables`): the SI units of its axes, ``("m",)`` for a 1-D table
+    #: of an argument in m, ``("rad", "m/s")`` for a 2-D one; ``unit`` is the unit of its values.
+    #: In ``equations`` the parameter is a callable, ``self.ratio(x)`` (x in SI) a sympy expression
+    #: that differentiates analytically; a plain number given for it is a constant table.
+    table: tuple | None = None
 
 
 @dataclass(frozen=True)

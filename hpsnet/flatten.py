@@ -135,7 +135,8 @@ def flatten(model) -> Flat:
 
 def bind_parameters(model, cname: str, psym: dict, allowed: dict) -> None:
     """Bind a component's parameters to sympy values for its ``equations``: a symbol (given in
-    the file), a number (a default), or a parsed expression of t (sources)."""
+    the file), a number (a default), a parsed expression of t (sources), or a lookup table's
+    callable (:mod:`hpsnet.table_functions`)."""
     import sympy as sp
 
     comp = model.components[cname]
@@ -146,9 +147,20 @@ def bind_parameters(model, cname: str, psym: dict, allowed: dict) -> None:
                 val = parse_expression(pv.expr, allowed, where=where, file=model.file)
             except ModelError as exc:
                 raise exc.located(file=model.file)
+        elif getattr(pv, "table", None) is not None:
+            from .table_functions import TableHandle
+
+            val = TableHandle(model.tables[pv.table])
+            if getattr(pv, "of", None):           # a table of model parameters or of t: its value
+                val = val(*[allowed[n] for n in pv.of])
         elif pv.symbol is not None:
             val = psym[pv.symbol]
         else:
             c = pv.constant
             val = sp.Float(c) if c != int(c) else sp.Integer(int(c))
+        spec = comp.parameters.get(pname)
+        if spec is not None and spec.table is not None and getattr(pv, "table", None) is None:
+            from .table_functions import ConstantHandle        # a number given for a table: a constant table
+
+            val = ConstantHandle(val, f"{cname}.{pname}", len(spec.table))
         setattr(comp, pname, val)

@@ -37,12 +37,17 @@ class ParamValue:
     ``symbol``: the name of the model symbol it is (``"K_B"``, ``"torsion_bar.k"``,
     ``"fluid.density"``), whose SI value lives only in ``Model.symbols``;
     ``constant``: the SI value of a default the file does not give (not a symbol);
-    ``expr``: the text of an expression of t (sources).  Exactly one is set.
+    ``expr``: the text of an expression of t (sources); ``table``: the key of a lookup table in
+    ``Model.tables`` (``"gear.ratio"``).  Exactly one is set.  ``of``: for a parameter that is
+    not declared a table but is given as one, the names of its arguments (model parameters, or
+    ``t`` for a source's expression).
     """
 
     symbol: str | None
     constant: float | None = None
     expr: str | None = None
+    table: str | None = None
+    of: tuple | None = None
 
 
 class ComponentValues(Mapping):
@@ -52,8 +57,9 @@ class ComponentValues(Mapping):
     an omitted one, ``None`` for an expression; options are held here (they are no symbols).
     """
 
-    def __init__(self, symbols: dict, params: dict, options: dict):
+    def __init__(self, symbols: dict, params: dict, options: dict, tables: dict | None = None):
         self._symbols, self._params, self._options = symbols, params, options
+        self._tables = tables if tables is not None else {}
 
     def __getitem__(self, key):
         if key in self._options:
@@ -61,6 +67,8 @@ class ComponentValues(Mapping):
         pv = self._params[key]
         if pv.symbol is not None:
             return self._symbols[pv.symbol]
+        if pv.of and "t" not in pv.of:          # a table of model parameters: its value at theirs
+            return float(self._tables[pv.table](*[self._symbols[n] for n in pv.of]))
         return pv.constant
 
     def __iter__(self):
@@ -89,6 +97,9 @@ class Model:
     libraries: tuple[str, ...] = library.DEFAULT_LIBRARIES
     scenarios: dict[str, Any] = field(default_factory=dict)
     fluid: dict[str, Any] = field(default_factory=dict)
+    #: the lookup tables the file gives (:class:`hpsnet.tables.Table`), by ``component.param``;
+    #: their content is part of ``digest``
+    tables: dict[str, Any] = field(default_factory=dict)
     #: the flattened equations (:func:`hpsnet.flatten.flatten`), built on first use
     _flat: Any = field(default=None, repr=False, compare=False)
 
@@ -178,6 +189,7 @@ class Model:
             if spec.expression:
                 expressions.append((key, repr(float(val)) if isinstance(val, (int, float)) else val))
         spec_text = json.dumps({"set": set, "replace": replace}, sort_keys=True, default=str)
+        spec_text += "\0".join(_table_file_texts(replace, Path(self.file).parent))
         digest = hashlib.sha256(f"{self.digest}\0variant\0{spec_text}".encode()).hexdigest()
         k = cache.key_for_digest(digest, self.libraries)
         hit = cache.get(k, "model")
@@ -212,6 +224,7 @@ def load(path: str | Path, *, text: str | None = None) -> Model:
     if text is None:
         text = read_text(path)
     raw, texts = resolve_extends(path, text)
+    texts = texts + _table_file_texts(raw.get("components"), path.parent)
     digest = hashlib.sha256("\n\0\n".join(texts).encode("utf-8")).hexdigest()
     try:
         return _cached_build(raw, fname, digest, _libraries(raw))
@@ -291,6 +304,7 @@ def _build(raw: dict, fname: str, digest: str) -> Model:
     params: dict[str, dict[str, ParamValue]] = {}
     symbols: dict[str, float] = {}
     symbol_units: dict[str, str] = {}
+    tables: dict[str, Any] = {}
     model_param_unit: dict[str, tuple[str, str]] = {}   # model param -> (unit, first user)
 
     for cname, table in comps_raw.items():
@@ -357,6 +371,36 @@ def _build(raw: dict, fname: str, digest: str) -> Model:
                     pv[pname] = ParamValue(None, constant=float(spec.default))
                 continue
             val = given[pname]
+            if isinstance(val, dict) and spec.table is not None:
+                from .tables import check_values, from_spec
+
+                tkey = f"{cname}.{pname}"
+                tab = from_spec(val, name=tkey, axis_units=tuple(spec.table), unit=spec.unit,
+                                base_dir=Path(fname).parent, file=fname, where=pwhere)
+                try:
+                    check_values(tab.values, "y", lambda m: ModelError(m, file=fname, where=pwhere))
+                    tab.check_bounds(positive=spec.positive, nonnegative=spec.nonnegative)
+                except ModelError as exc:
+                    raise ModelError(exc.message, file=fname, where=pwhere) from None
+                tables[tkey] = tab
+                pv[pname] = ParamValue(None, table=tkey)
+                continue
+            if isinstance(val, dict):
+                tkey = f"{cname}.{pname}"
+                names, axis_units = _table_arguments(val, spec, pname, mparams_raw, symbols, symbol_units,
+                                                     model_param_unit, where, pwhere)
+                from .tables import check_values, from_spec
+
+                tab = from_spec({k: v for k, v in val.items() if k != "of"}, name=tkey, axis_units=axis_units,
+                                unit=spec.unit, base_dir=Path(fname).parent, file=fname, where=pwhere)
+                try:
+                    check_values(tab.values, "y", lambda m: ModelError(m, file=fname, where=pwhere))
+                    tab.check_bounds(positive=spec.positive, nonnegative=spec.nonnegative)
+                except ModelError as exc:
+                    raise ModelError(exc.message, file=fname, where=pwhere) from None
+                tables[tkey] = tab
+                pv[pname] = ParamValue(None, table=tkey, of=names)
+                continue
             if spec.expression:
                 if isinstance(val, (int, float)) and not isinstance(val, bool):
                     val = repr(to_si(val, spec.unit, what=pwhere))
@@ -496,6 +540,7 @@ def _build(raw: dict, fname: str, digest: str) -> Model:
         libraries=libraries,
         scenarios=scen if isinstance(scen, dict) else {},
         fluid=raw.get("fluid", {}),
+        tables=tables,
     )
 
 
@@ -555,6 +600,75 @@ def _merge_connections(conns: list[dict]) -> list[dict]:
             ports = [p for p in out.pop(k) if p not in ports] + ports
         out.append(ports)
     return [{"ports": p} for p in out]
+
+
+def _table_arguments(val: dict, spec, pname: str, mparams_raw: dict, symbols: dict, symbol_units: dict,
+                     model_param_unit: dict, where: str, pwhere: str) -> tuple[tuple, tuple]:
+    """(argument names, SI axis units) of a parameter that is not declared a table but is given as
+    one: ``of = "NAME"`` (or two names, a 2-D table) of ``[parameters]`` entries, or ``t`` (the
+    default for a source's expression).  The model parameters an axis names become symbols with
+    the SI unit of the axis's ``x_unit``/``x2_unit``."""
+    of = val.get("of", "t" if spec.expression else None)
+    if of is None:
+        raise ModelError(f"a table for {pname!r} (not declared a table by its component) needs of = \"NAME\", the "
+                         f"[parameters] entry it is a table of ({', '.join(mparams_raw) or 'the model has no [parameters]'})",
+                         where=pwhere)
+    names = [of] if isinstance(of, str) else of
+    if not isinstance(names, list) or not 1 <= len(names) <= 2 or not all(isinstance(n, str) for n in names):
+        raise ModelError(f"of must name one or two model parameters, got {of!r}", where=pwhere)
+    from .units import registry
+
+    axis_units = []
+    for n, uk in zip(names, ("x_unit", "x2_unit")):
+        n = n.strip()
+        if n == "t":
+            if not spec.expression:
+                raise ModelError(f"{pname!r} is a constant parameter: a table of t is for a source's expression", where=pwhere)
+            axis_units.append("s")
+            continue
+        if n not in mparams_raw:
+            raise ModelError(f"of = {n!r} is not a model parameter{suggest(n, mparams_raw)}; [parameters]: "
+                             f"{', '.join(mparams_raw) or 'none'}", where=pwhere)
+        xu = val.get(uk)
+        if not isinstance(xu, str):
+            raise ModelError(f"give {uk} = \"...\": the unit of the axis {n!r}", where=pwhere)
+        try:
+            q = unit_quantity(xu.strip())
+            au = f"{q.to_base_units().units:~}"
+            registry().Quantity(1.0, au)
+        except Exception:
+            raise ModelError(f"{uk} = {xu!r} is not a unit", where=pwhere) from None
+        prev = model_param_unit.get(n)
+        if prev and unit_quantity(prev[0]).dimensionality != unit_quantity(au).dimensionality:
+            raise ModelError(f"model parameter {n!r} is used with unit {au!r} here and {prev[0]!r} by {prev[1]}", where=pwhere)
+        if n not in symbols:
+            symbols[n] = to_si(mparams_raw[n], au, what=f"{pwhere}: of = {n!r} (from [parameters])")
+            symbol_units[n] = au
+        model_param_unit.setdefault(n, (au, where))
+        axis_units.append(au)
+    return tuple(n.strip() for n in names), tuple(axis_units)
+
+
+def _table_file_texts(components, base_dir: Path) -> list[str]:
+    """The contents of the CSV files the component tables name (relative to ``base_dir``), for
+    the model's digest: editing a table file re-derives.  A file that cannot be read contributes
+    a marker (loading reports it)."""
+    from .tables import table_files
+
+    out = []
+    if not isinstance(components, dict):
+        return out
+    for cname, table in components.items():
+        if not isinstance(table, dict):
+            continue
+        for pname, val in table.items():
+            for rel in table_files(val):
+                try:
+                    data = (base_dir / rel).read_bytes()
+                    out.append(f"table {cname}.{pname} {rel}\0" + hashlib.sha256(data).hexdigest())
+                except OSError:
+                    out.append(f"table {cname}.{pname} {rel}\0unreadable")
+    return out
 
 
 def _looks_like_unit(s: str) -> bool:

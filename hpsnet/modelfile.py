@@ -1,7 +1,8 @@
 """Reading model files: bytes to TOML tables, ``[model] extends`` resolved.
 
 A variant file (``[model] extends = "base.toml"``, relative to the file) overrides its
-base's tables key by key; :func:`resolve_extends` returns the merged table and the texts of
+base's tables key by key (a component table with another ``type`` replaces the base's whole; a
+lookup table's ``file`` stays relative to the file that names it); :func:`resolve_extends` returns the merged table and the texts of
 the file and its ancestors (their joined bytes are the model's content digest).  Nothing is
 evaluated: TOML is data.
 """
@@ -56,7 +57,36 @@ def resolve_extends(path: Path, text: str, seen=()) -> tuple[dict, list[str]]:
         base_raw, texts = resolve_extends(base_path, read_text(base_path), seen + (path.resolve(),))
     except ModelError as exc:
         raise exc.located(file=str(path), where=f"[model] extends = {ext!r}")
+    if base_path.parent != path.resolve().parent:
+        base_raw = _rebase_table_files(base_raw, base_path.parent, path.resolve().parent)
     merged = merge_tables(base_raw, raw)
+    # a component table that changes the base's ``type`` replaces it (the base's parameters are its type's)
+    comps, base_comps = raw.get("components"), base_raw.get("components")
+    if isinstance(comps, dict) and isinstance(base_comps, dict):
+        for cname, table in comps.items():
+            btab = base_comps.get(cname)
+            if isinstance(table, dict) and isinstance(btab, dict) and "type" in table and table["type"] != btab.get("type"):
+                merged["components"][cname] = table
     merged["model"] = dict(merged.get("model", {}))
     merged["model"].pop("extends", None)
     return merged, texts + [text]
+
+
+def _rebase_table_files(raw: dict, base_dir: Path, child_dir: Path) -> dict:
+    """The base's component tables with their table files (``{ file = "x.csv" }``, relative to
+    the base's directory) made relative to the extending file's directory, where loading reads them."""
+    import os
+
+    comps = raw.get("components")
+    if not isinstance(comps, dict):
+        return raw
+    out = dict(raw)
+    out["components"] = new = {}
+    for cname, table in comps.items():
+        if isinstance(table, dict):
+            table = dict(table)
+            for k, v in table.items():
+                if isinstance(v, dict) and isinstance(v.get("file"), str) and not os.path.isabs(v["file"]):
+                    table[k] = {**v, "file": os.path.relpath(base_dir / v["file"], child_dir)}
+        new[cname] = table
+    return out

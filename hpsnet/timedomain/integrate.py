@@ -206,11 +206,17 @@ def _culprit(prob, t, y, scale) -> str:
     bad = [names[i] for i in range(len(y)) if not np.isfinite(y[i])]
     if bad:
         return f"non-finite state(s): {', '.join(bad[:5])}"
+    from ..tables import pop_range_error
+
+    pop_range_error()
     try:
         with np.errstate(all="ignore"):
             f = prob.rhs(t, y)
     except Exception:  # noqa: BLE001 - diagnostics only
         f = None
+    table_err = pop_range_error()      # a lookup table evaluated outside with extrapolation = "error"
+    if table_err is not None:
+        return ": ".join(p for p in (table_err.where, table_err.message) if p)
     if f is not None:
         badf = [names[i] for i in range(len(f)) if not np.isfinite(f[i])]
         if badf:
