@@ -49,7 +49,13 @@ def cmd_modal(args) -> int:
     from .modal import analyse
     from .system import mechanical
 
-    cm = mechanical(args.file, use_cache=not args.no_cache)
+    if getattr(args, "at", None):
+        return _modal_at(args)
+    from .model import as_model
+    from .modal import configuration
+
+    model = as_model(args.file)
+    cm = mechanical(model, use_cache=not args.no_cache)
     M, C, K = cm.matrices()
     modes = analyse(M, C, K, cm.dofs)
     if args.plot:
@@ -68,9 +74,87 @@ def cmd_modal(args) -> int:
                      ", ".join(f"{d} {100 * e:.0f}%" for d, e in top)])
     print(table(["mode", "f [Hz]", "f_damped [Hz]", "zeta", "dominant", "kinetic energy"], rows,
                 title=f"{cm.model_name}: {len(cm.dofs)} DOFs, modes of the mechanical subsystem"))
+    cc = configuration(model, use_cache=not args.no_cache)
+    if cc.dependent:
+        print(f"configuration-dependent constraint ({', '.join(cc.components)}): linearised at u = 0 (every DOF at 0, "
+              "unloaded); --at DOF=VALUE linearises about another configuration")
     if args.plot:
         print(f"mode shapes drawn to {args.plot}")
     return 0
+
+
+def _modal_at(args) -> int:
+    """``modal --at DOF=VALUE|DOF=LO:HI:N``: modes about static configurations (hpsnet.modal.modal_at)."""
+    import numpy as np
+
+    from .modal import modal_at
+
+    if args.plot:
+        from .report import PLOT_FORMATS, check_output
+
+        check_output(args.plot, PLOT_FORMATS, option="--plot")
+    r = modal_at(args.file, args.at, use_cache=not args.no_cache)
+    dof, res = r["dof"], r["results"]
+    keys = ("frequency_hz", "damping_ratio", "dominant", "shape", "energy")
+    if args.plot:
+        _plot_modal_sweep(r, args.plot)
+    if args.json:
+        at = []
+        for x in res:
+            ms = x["modes"].as_json()["modes"]
+            at.append({"dof": dof, "value": x["value"], "modes": ms if args.details else [{k: m[k] for k in keys} for m in ms],
+                       "geometric_stiffness": x["geometric"], "static": x["static"], "holding": x["holding"]})
+        dump_json({"at": at})
+        return 0
+    geo = max((x["geometric"] for x in res), default=0.0)
+    if not r["dependent"]:
+        note = "every constraint is linear: the modes do not depend on the configuration"
+    elif geo > 1e-12:
+        note = (f"linearised about the static configuration ({', '.join(r['components'])}: configuration-dependent); "
+                f"the configuration is LOADED: the geometric stiffness of the static load is included "
+                f"(max |K_geo|/|K_el| = {geo:.3g})")
+    elif any(x["holding"] for x in res):
+        note = (f"linearised about the static configuration ({', '.join(r['components'])}: configuration-dependent); "
+                f"the load that holds {dof} does not act through the configuration-dependent constraint: no geometric stiffness")
+    else:
+        note = (f"linearised about the static configuration ({', '.join(r['components'])}: configuration-dependent); "
+                "unloaded (springs relaxed): no geometric stiffness")
+    f = np.array([x["modes"].frequencies_hz for x in res])
+    nm = f.shape[1]
+    dom = [res[len(res) // 2]["modes"].dominant(k) for k in range(nm)]
+    cols = [f"{dof} [{r['unit']}]"] + [f"f{k + 1} [Hz]" for k in range(nm)]
+    rows = [[x["value"]] + [float(v) for v in f[i]] for i, x in enumerate(res)]
+    print(table(cols, rows, title=f"{r['model_name']}: modes about the static configurations with {dof} held at each value"))
+    print("dominant DOF at the middle value: " + ", ".join(f"f{k + 1} {d}" for k, d in enumerate(dom)))
+    print(note)
+    if args.plot:
+        print(f"frequencies against {dof} drawn to {args.plot}")
+    return 0
+
+
+def _plot_modal_sweep(r, path) -> None:
+    import numpy as np
+
+    from .plots import pyplot, save
+
+    plt = pyplot()
+    res = r["results"]
+    x = np.array([v["value"] for v in res])
+    f = np.array([v["modes"].frequencies_hz for v in res])
+    mid = res[len(res) // 2]["modes"]
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for k in range(f.shape[1]):
+        if np.all(f[:, k] == 0):
+            continue
+        ax.plot(x, f[:, k], "-o" if len(x) < 30 else "-", ms=3, label=f"f{k + 1} ({mid.dominant(k)})")
+    ax.set_xlabel(f"{r['dof']} [{r['unit']}]")
+    ax.set_ylabel("natural frequency [Hz]")
+    ax.set_yscale("log")
+    ax.grid(True, which="both", lw=0.3)
+    ax.legend(fontsize=6, ncol=2)
+    ax.set_title(f"{r['model_name']}: natural frequencies against {r['dof']}", fontsize=9)
+    save(fig, path)
+    plt.close(fig)
 
 
 # --------------------------------------------------------------------------- equations
@@ -258,8 +342,10 @@ def _core_parser():
     add("check", cmd_check, "validate a model file: its DOFs and, with hydraulics, its operating point and network")
     add("matrices", cmd_matrices, "mass, damping and stiffness matrices at the file's parameter values (SI)")
     p = add("modal", cmd_modal, "natural frequencies, damping ratios, mode shapes, energy fractions")
-    p.add_argument("--plot", metavar="PATH.png", help="draw the mode shapes")
+    p.add_argument("--plot", metavar="PATH.png", help="draw the mode shapes (with --at: the frequencies against the DOF)")
     p.add_argument("--details", action="store_true", help="--json: add damped frequency, eigenvalue and a rigid-mode flag")
+    p.add_argument("--at", metavar="DOF=VALUE|DOF=LO:HI:N", help="linearise about the static configuration with DOF at "
+                   "VALUE (SI), or at N values from LO to HI (configuration-dependent constraints, e.g. a variable-ratio gear)")
     p = add("equations", cmd_equations, "the equations of motion, symbolically, per DOF")
     p.add_argument("--latex", action="store_true", help="LaTeX instead of plain text")
     p = add("sensitivity", cmd_sensitivity, "analytic d f_i / d p_j of every mode to every parameter")

@@ -13,6 +13,16 @@ From a loaded :class:`~hpsnet.model.Model`:
    inertia (row reduction with massless columns first): x = T·u + x_p(t).
    Projecting with Tᵀ (d'Alembert: reactions do no virtual work) gives
    M = TᵀM_qT, C = TᵀC_qT, K = TᵀK_qT, F = Tᵀ(F_q − K_q x_p − C_q ẋ_p − M_q ẍ_p);
+   A constraint that is NONLINEAR in the node potentials (a configuration-dependent transformer, e.g. a
+   variable-ratio gear φ − G(x) = 0) is allowed when it is explicit in one node, ``a·x_j − f(others) = 0``
+   with ``a`` free of potentials and ``x_j`` not in ``f``: ``x_j = f/a`` is substituted first (nodes
+   without inertia preferred), then the linear path runs with that constraint linearised at x = 0 (node
+   j pivoted first), and the exact ``x_j = f(X(u))/a`` replaces the linearisation in
+   ``node_coords_exact`` (the time domain: velocities J(u)·u̇, accelerations J·ü + J̇·u̇).  M, C, K,
+   ``node_coords`` and the contributions are then the linearisation at u = 0 (unloaded), so every linear
+   analysis runs unchanged there; ``configuration`` holds the symbols of the linearisation about any
+   static configuration (:func:`_configuration`, used by ``hpsnet modal --at``).  Models whose
+   constraints are all linear take exactly the former path;
 4. a remaining coordinate with no inertia (e.g. a node between two springs in
    series) is **condensed statically** when it carries only stiffness -- exact,
    since such a node has no dynamics of its own; if it carries damping,
@@ -54,6 +64,16 @@ class MechanicalSystem:
     contributions: dict[str, list[tuple[str, Any]]] = field(default_factory=dict)  # dof -> [(component, flow expr)]
     nonlinear: Any = None            # projected nonlinear flow vector (friction), in u, ud, t
     condensed: list[str] = field(default_factory=list)
+    #: exact node coordinates X(u, t) when a configuration-dependent constraint was eliminated (else None:
+    #: ``node_coords`` is exact); ``node_coords``, M, C, K are then the linearisation at u = 0 (unloaded)
+    node_coords_exact: dict[str, Any] | None = None
+    #: the symbols of the linearisation about a static configuration (see :func:`_configuration`), or None
+    configuration: dict | None = None
+
+    @property
+    def configuration_dependent(self) -> bool:
+        """True when a constraint is nonlinear in the node potentials (M, C, K depend on the configuration)."""
+        return self.node_coords_exact is not None
 
     def symbol(self, name: str):
         for p in self.params:
@@ -122,9 +142,20 @@ def _assemble(model: Model) -> MechanicalSystem:
         if not (e.free_symbols & set(X)):
             raise model.error(f"a constraint of component {c!r} involves no mechanical node: {e}")
     comp_order = {c: i for i, c in enumerate(model.components)}
+    # configuration-dependent (nonlinear) constraints explicit in one node, a*x_j - f(others) = 0:
+    # x_j = f/a is substituted first; their linearisation at x = 0 takes part in the linear path below
+    # (node j pivoted first), and x_j = f(x(u))/a exactly replaces it in the node coordinates afterwards
+    offsets: list = []
+    explicit: list = []
+    if any(_is_nonlinear(e, X) for (_, e) in cons):
+        cons, offsets = _offset_prescribed(cons, t)
+        cons, explicit = _explicit_eliminations(model, cons, X, mech, carrier, t)
     massless = [i for i, n in enumerate(mech) if n not in carrier]
     massive = sorted((i for i, n in enumerate(mech) if n in carrier), key=lambda i: -comp_order[carrier[mech[i]]])
     perm = massless + massive
+    if explicit:
+        first = [j for (_, j, _) in explicit]
+        perm = first + [i for i in perm if i not in first]
     n_all = len(mech)
     if cons:
         G = jacobian([e for (_, e) in cons], list(X))
@@ -138,6 +169,8 @@ def _assemble(model: Model) -> MechanicalSystem:
         if len(perm) in piv:
             raise model.error("the constraints (grounds, transformers, prescribed motions) contradict each other")
         pivots = [perm[p] for p in piv]
+        if explicit and any(perm.index(j) not in piv for (_, j, _) in explicit):  # pragma: no cover - j is pivoted first
+            raise model.error("internal: a node eliminated by a configuration-dependent constraint is no pivot")
     else:
         R, piv, pivots = None, (), []
     free = [i for i in perm if i not in pivots]
@@ -154,6 +187,9 @@ def _assemble(model: Model) -> MechanicalSystem:
             if coef != 0:
                 T[i, k] = -coef
         xp[i] = R[row, len(perm)]
+    xp_static = xp
+    if offsets:          # the prescribed motions' offsets exist for the static configuration only (see _configuration)
+        xp = xp.xreplace({o: 0 for o in offsets})
 
     Mu = T.T * Mq * T
     Cu = T.T * Cq * T
@@ -238,6 +274,12 @@ def _assemble(model: Model) -> MechanicalSystem:
         sub[node_syms[n][1]] = vq[i]
         sub[node_syms[n][2]] = aq[i]
     node_coords = {n: xq[i] for i, n in enumerate(mech)}
+    node_coords_exact, configuration = None, None
+    if explicit:
+        for k in cond_idx:
+            _check_condensed_exact(model, mech[free[k]], mech, X, explicit, flows, node_syms)
+        node_coords_exact, configuration = _configuration(
+            model, mech, X, V, A, t, r, Mq, Cq, Kq, explicit, offsets, list(u), xq, Tfull * u + xp_static)
     contributions: dict[str, list] = {nm.name: [] for nm in u}
     per_comp: dict[str, Any] = {}
     for i, n in enumerate(mech):
@@ -266,8 +308,147 @@ def _assemble(model: Model) -> MechanicalSystem:
         contributions=contributions,
         nonlinear=nonlinear,
         condensed=condensed_names,
+        node_coords_exact=node_coords_exact,
+        configuration=configuration,
     )
 
 
 def _ports_text(model: Model, nid: str) -> str:
     return ", ".join(f"{c}.{p}" for c, p in model.nodes.get(nid, []))
+
+
+# --------------------------------------------------------------------------- configuration-dependent constraints
+def _is_nonlinear(e, X) -> bool:
+    """True when the constraint expression ``e`` is nonlinear in the node potentials ``X``."""
+    import sympy as sp
+
+    xs = set(X)
+    return any(sp.diff(e, x).free_symbols & xs for x in e.free_symbols & xs)
+
+
+def _offset_prescribed(cons, t):
+    """Each time-dependent constraint (a prescribed motion) gets an offset symbol ``e + s_k``: the offsets
+    are free in the static configuration (the source takes up the position that relaxes its springs) and zero
+    everywhere else."""
+    import sympy as sp
+
+    out, offsets = [], []
+    for c, e in cons:
+        if t in e.free_symbols:
+            o = sp.Symbol(f"{c}@offset{len(offsets)}")
+            offsets.append(o)
+            e = e + o
+        out.append((c, e))
+    return out, offsets
+
+
+def _explicit_eliminations(model, cons, X, mech, carrier, t):
+    """Eliminate the nonlinear constraints that are explicit in one node, ``a·x_j − f(others) = 0`` (``a``
+    free of node potentials, ``x_j`` not in ``f``), preferring nodes without inertia.  Returns the remaining
+    constraints -- the linear ones, with ``x_j`` substituted, plus each eliminated constraint linearised at
+    x = 0 -- and ``[(component, j, f_j)]`` with ``x_j = f_j`` exactly (``f_j`` free of eliminated nodes)."""
+    import sympy as sp
+
+    xs = list(X)
+    done: list = []
+    cons = list(cons)
+    while True:
+        k = next((k for k, (_, e) in enumerate(cons) if _is_nonlinear(e, xs)), None)
+        if k is None:
+            break
+        cname, e = cons.pop(k)
+        cand = []
+        for j, xj in enumerate(xs):
+            if xj not in e.free_symbols:
+                continue
+            a = sp.diff(e, xj)
+            if a == 0 or a.free_symbols & set(xs):
+                continue
+            cand.append((mech[j] in carrier, j, a))
+        if not cand:
+            raise model.error(
+                f"the constraint of component {cname!r} is nonlinear in the node potentials and explicit in no node "
+                "(a*x_j - f(other potentials) = 0 with a constant): not supported", where=f"component {cname!r}")
+        cand.sort(key=lambda c: (c[0], c[1]))
+        _, j, a = cand[0]
+        fj = -e.xreplace({xs[j]: 0}) / a
+        sub = {xs[j]: fj}
+        cons = [(c, ee.xreplace(sub)) for (c, ee) in cons]
+        done = [(c, jj, ff.xreplace(sub)) for (c, jj, ff) in done]
+        done.append((cname, j, fj))
+        # inertia on the eliminated node is carried by the nodes it follows: name their DOFs after it
+        if mech[j] in carrier:
+            for i, xi in enumerate(xs):
+                if xi in fj.free_symbols and mech[i] not in carrier:
+                    carrier[mech[i]] = carrier[mech[j]]
+    zero = {x: 0 for x in xs}
+    lin = []
+    for cname, j, fj in done:
+        f0 = fj.xreplace(zero)
+        if f0 != 0 and not (f0.free_symbols - {t}):      # a numeric offset (G(0) of a table is 0): drop an exact 0
+            try:
+                if float(f0.evalf()) == 0.0:
+                    f0 = sp.Integer(0)
+            except (TypeError, ValueError):
+                pass
+        row = xs[j] - f0
+        for x in fj.free_symbols & set(xs):
+            row -= sp.diff(fj, x).xreplace(zero) * x
+        lin.append((cname, row))
+    return cons + lin, done
+
+
+def _check_condensed_exact(model, node, mech, X, explicit, flows, node_syms):
+    """A massless node condensed statically must not take part in a configuration-dependent constraint
+    (its condensation, linear, would not be exact)."""
+    xk = node_syms[node][0]
+    elim = {X[j] for (_, j, _) in explicit}
+    for cname, j, fj in explicit:
+        touches = xk in fj.free_symbols or any(e.free_symbols & elim for (_, e, _) in flows[node])
+        if touches:
+            raise model.error(
+                f"node {node!r} (ports {_ports_text(model, node)}) has no inertia and is coupled to the configuration-"
+                f"dependent constraint of component {cname!r}; add an Inertia/Mass there", where=f"node {node!r}")
+
+
+def _configuration(model, mech, X, V, A, t, r, Mq, Cq, Kq, explicit, offsets, u, xq, xq_static):
+    """Exact node coordinates and the symbols of the linearisation about a static configuration.
+
+    ``X(u)``: the linear path's coordinates with each eliminated node replaced by ``f_j(X(u))``.  With the
+    prescribed motions' offsets ``s`` free, the static node forces ``ρ = r(X(u, s), 0, 0, t=0)`` (linear flows,
+    loads at t = 0) and ``J = ∂X/∂u``: the static equations are ``Jᵀρ = 0`` (one per DOF) and
+    ``(∂X/∂s)ᵀρ = 0`` (the sources relax their springs); about a static point, ``M = JᵀM_qJ``,
+    ``C = JᵀC_qJ`` and ``K = ∂(Jᵀρ)/∂u = JᵀK_qJ + Σ_k (∂J/∂u_k)ᵀρ`` -- the last term is the geometric
+    stiffness of the static load (``K_el = JᵀK_qJ`` is kept to report it)."""
+    import sympy as sp
+
+    idx = {j: f for (_, j, f) in explicit}
+    elim = {X[j] for j in idx}
+
+    def exact(xv):
+        lin = {X[i]: xv[i] for i in range(len(mech)) if X[i] not in elim}
+        out = list(xv)
+        for j, f in idx.items():
+            out[j] = f.xreplace(lin)
+        return sp.Matrix(out)
+
+    Xe = exact(xq)
+    Xs = exact(xq_static)
+    node_coords_exact = {n: Xe[i] for i, n in enumerate(mech)}
+    J = jacobian(list(Xs), u)
+    Js = jacobian(list(Xs), offsets) if offsets else sp.zeros(len(mech), 0)
+    sub = {X[i]: Xs[i] for i in range(len(mech))}
+    sub.update({v: 0 for v in V})
+    sub.update({a: 0 for a in A})
+    sub[t] = 0
+    rho = r.xreplace(sub)
+    R = J.T * rho
+    static = list(R) + list(Js.T * rho)
+    q = list(u) + list(offsets)
+    cfg = {
+        "u": list(u), "offsets": list(offsets), "q": q,
+        "static": sp.Matrix(static), "static_jac": jacobian(static, q),
+        "M": J.T * Mq * J, "C": J.T * Cq * J, "K": jacobian(list(R), list(u)), "K_el": J.T * Kq * J,
+        "X": Xs, "components": [c for (c, _, _) in explicit],
+    }
+    return node_coords_exact, cfg

@@ -10,16 +10,26 @@
 * Shapes are normalised to unit maximum (largest |entry| = +1, SI units: rad
   and m mixed, the thesis's convention), the dominant DOF is that entry, and
   the kinetic-energy fraction of DOF i is φ_i (Mφ)_i / φᵀMφ.
+* About a configuration (:func:`modal_at`, ``hpsnet modal --at DOF=VALUE``): with a configuration-
+  dependent constraint, the static configuration with that DOF held (the other DOFs and the prescribed
+  motions' offsets from the static balance, Newton with the analytic Jacobian; springs relaxed where
+  they can be) and M, C, K there, K with the geometric stiffness of the static load (∂Jᵀ/∂u·ρ),
+  all generated from the symbols (:func:`configuration`).  Without ``--at`` such a model is
+  linearised at u = 0 (unloaded).
 * Sensitivities: ∂ω²/∂p = φᵀ(∂K/∂p − ω² ∂M/∂p)φ / φᵀMφ (Nelson/Fox–Kapoor for
   distinct eigenvalues), with ∂M/∂p, ∂K/∂p generated from the symbols.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import linear_sum_assignment
+
+from . import cache
+from .codegen import GeneratedFunctions
+from .errors import ModelError
 
 TWO_PI = 2.0 * np.pi
 
@@ -188,3 +198,175 @@ def frequency_sensitivities(modes: Modes, dM: np.ndarray, dK: np.ndarray, phi_ra
         df = np.where(w[:, None] > 0, dw2 / (2 * w[:, None]) / TWO_PI, 0.0)
     df[modes.rigid, :] = 0.0
     return df
+
+
+# --------------------------------------------------------------------------- linearisation about a configuration
+
+@dataclass
+class CompiledConfiguration(GeneratedFunctions):
+    """The linearisation of the mechanical subsystem about a static configuration (generated, cached).
+
+    ``dependent`` False: every constraint is linear -- M, C, K do not depend on the configuration and
+    :meth:`at` returns the model's matrices for any value.  Otherwise (a configuration-dependent constraint,
+    :func:`hpsnet.mechanics._configuration`): the static equations in q = (u, s) -- the DOFs and the
+    prescribed motions' offsets -- with their Jacobian, and M(q), C(q), K(q) (geometric stiffness included),
+    K_el(q) (without it), all generated from the same symbols.
+    """
+
+    file: str
+    model_name: str
+    dofs: list[str]
+    dependent: bool
+    names: list[str]
+    values: np.ndarray
+    sources: dict
+    n_offsets: int = 0
+    components: list[str] = field(default_factory=list)
+    kinds: list[str] = field(default_factory=list)
+    _fns: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def _call(self, name, p, q):
+        try:
+            with np.errstate(divide="raise", invalid="raise", over="raise", under="ignore"):
+                return self._fn(name)(p, *[float(v) for v in q])
+        except ModelError:
+            raise
+        except (ValueError, ArithmeticError, FloatingPointError) as exc:
+            raise ModelError(f"the linearisation cannot be evaluated in this configuration ({exc})", file=self.file) from None
+
+    def static(self, held: int, value: float, p=None, guess=None) -> np.ndarray:
+        """q = (u, s) of the static configuration with DOF ``held`` at ``value``: the other DOFs and the
+        prescribed motions' offsets solve the static balance (springs relaxed where they can be; where the
+        static equations leave a motion free, the minimum-norm one), Newton with the analytic Jacobian."""
+        p = self.values if p is None else p
+        n = len(self.dofs) + self.n_offsets
+        q = np.zeros(n) if guess is None else np.array(guess, float)
+        q[held] = value
+        rows = [i for i in range(n) if i != held]
+        cols = rows
+        scale = None
+        for _ in range(60):
+            F, Jq = self._call("cfg_static", p, q)
+            F = np.asarray(F, float).ravel()
+            Jq = np.asarray(Jq, float)
+            if scale is None:
+                scale = max(float(np.max(np.abs(Jq))) if Jq.size else 1.0, 1e-300)
+            Fr = F[rows]
+            Jr = Jq[np.ix_(rows, cols)]
+            dq = np.linalg.lstsq(Jr, -Fr, rcond=1e-13)[0]
+            q[cols] += dq
+            if np.all(np.abs(dq) <= 1e-13 * np.maximum(1.0, np.abs(q[cols]))):
+                break
+        F = np.asarray(self._call("cfg_static", p, q)[0], float).ravel()
+        if np.max(np.abs(F[rows]), initial=0.0) > 1e-8 * scale * max(1.0, float(np.max(np.abs(q)))):
+            raise ModelError(f"no static configuration found with {self.dofs[held]} = {value:g} (Newton did not converge)",
+                             file=self.file)
+        return q
+
+    def holding(self, held: int, q, p=None) -> float:
+        """The generalised force that holds DOF ``held`` at q (the static balance's residual there)."""
+        p = self.values if p is None else p
+        return float(np.asarray(self._call("cfg_static", p, q)[0], float).ravel()[held])
+
+    def matrices(self, q, p=None):
+        """(M, C, K, K_el) at q = (u, s): K includes the geometric stiffness of the static load, K_el not."""
+        p = self.values if p is None else p
+        M, C, K, Kel = self._call("cfg_mck", p, q)
+        return np.asarray(M, float), np.asarray(C, float), np.asarray(K, float), np.asarray(Kel, float)
+
+
+def configuration(path_or_model, *, use_cache: bool = True) -> CompiledConfiguration:
+    """The compiled linearisation about a configuration of a model (file path or loaded Model; cached)."""
+    from .model import as_model
+
+    model = as_model(path_or_model)
+
+    def build():
+        from .codegen import generate
+        from .mechanics import assemble
+
+        sysm = assemble(model)
+        params = sysm.params
+        names = [p_.name for p_ in params]
+        vals = np.array([sysm.values[n] for n in names], float)
+        cfg = sysm.configuration
+        if cfg is None:
+            return CompiledConfiguration(file=model.file, model_name=model.name, dofs=list(sysm.dofs), dependent=False,
+                                         names=names, values=vals, sources={}, kinds=list(sysm.kinds))
+        q = list(cfg["q"])
+        src = {"cfg_static": generate("cfg_static", params, [cfg["static"], cfg["static_jac"]], extra_args=tuple(q)),
+               "cfg_mck": generate("cfg_mck", params, [cfg["M"], cfg["C"], cfg["K"], cfg["K_el"]], extra_args=tuple(q))}
+        return CompiledConfiguration(file=model.file, model_name=model.name, dofs=list(sysm.dofs), dependent=True,
+                                     names=names, values=vals, sources=src, n_offsets=len(cfg["offsets"]),
+                                     components=list(cfg["components"]), kinds=list(sysm.kinds))
+
+    cc = cache.cached(model, "mechanical-configuration", build, use_cache=use_cache)
+    cc.file = model.file
+    cc.values = np.array([model.symbols[n] for n in cc.names], dtype=float)
+    return cc
+
+
+def parse_at(spec: str, dofs: list[str], file: str | None = None) -> tuple[str, list[float]]:
+    """``DOF=VALUE`` or ``DOF=LO:HI:N`` (SI: m or rad) -> (DOF, values)."""
+    from .names import suggest
+
+    name, eq_, rhs = str(spec).partition("=")
+    name = name.strip()
+    if not eq_ or not name or not rhs.strip():
+        raise ModelError(f"--at {spec!r}: expected DOF=VALUE or DOF=LO:HI:N", file=file)
+    if name not in dofs:
+        raise ModelError(f"--at: unknown DOF {name!r}{suggest(name, dofs)}; DOFs: {', '.join(dofs)}", file=file)
+    parts = rhs.split(":")
+    try:
+        if len(parts) == 1:
+            values = [float(parts[0])]
+        elif len(parts) == 3:
+            lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
+            if n < 1:
+                raise ValueError
+            values = [lo] if n == 1 else list(np.linspace(lo, hi, n))
+        else:
+            raise ValueError
+    except ValueError:
+        raise ModelError(f"--at {spec!r}: expected DOF=VALUE or DOF=LO:HI:N (numbers in SI units, N a positive integer)",
+                         file=file) from None
+    if not all(np.isfinite(values)):
+        raise ModelError(f"--at {spec!r}: the values must be finite", file=file)
+    return name, [float(v) for v in values]
+
+
+def modal_at(path_or_model, spec: str, *, use_cache: bool = True, rigid_tol: float = 1e-9) -> dict:
+    """Modes about the static configurations of ``spec`` (``DOF=VALUE`` / ``DOF=LO:HI:N``).
+
+    Returns ``{"dof", "values", "dependent", "components", "results": [{"value", "modes" (Modes), "geometric"
+    (max|K − K_el| / max|K_el|), "static" {DOF: value}, "holding" (the force/torque holding the DOF)}]}``.
+    """
+    cc = configuration(path_or_model, use_cache=use_cache)
+    dof, values = parse_at(spec, cc.dofs, cc.file)
+    h = cc.dofs.index(dof)
+    results = []
+    if not cc.dependent:
+        from .system import mechanical
+
+        cm = mechanical(path_or_model, use_cache=use_cache)
+        M, C, K = cm.matrices()
+        modes = analyse(M, C, K, cm.dofs, rigid_tol)
+        for v in values:
+            results.append({"value": v, "modes": modes, "geometric": 0.0, "static": None, "holding": None})
+    else:
+        guess = None
+        for v in values:
+            try:
+                q = cc.static(h, v, guess=guess)
+            except ModelError as exc:
+                raise exc.located(where=f"--at {dof}={v:g}")
+            guess = q
+            M, C, K, Kel = cc.matrices(q)
+            geo = float(np.max(np.abs(K - Kel)) / max(float(np.max(np.abs(Kel))), 1e-300))
+            results.append({"value": v, "modes": analyse(M, C, K, cc.dofs, rigid_tol), "geometric": geo,
+                            "static": {d: float(x) for d, x in zip(cc.dofs, q[:len(cc.dofs)])},
+                            "holding": cc.holding(h, q)})
+    kinds = cc.kinds or []
+    unit = {"rot": "rad", "trans": "m"}.get(kinds[h] if h < len(kinds) else "", "SI")
+    return {"dof": dof, "values": values, "dependent": cc.dependent, "components": cc.components, "results": results,
+            "model_name": cc.model_name, "unit": unit}

@@ -1,5 +1,8 @@
 """Compiled form: the generated right-hand side, Jacobian blocks and outputs, cached.
 
+A mass matrix that depends on the DOF displacements (a configuration-dependent constraint) is
+generated as a function of the state, with ∂(A·ẏ_d)/∂y (``td_Ay``) for the exact Jacobian; such a
+system takes the general path (no fast kernels).
 The right-hand side, the algebraic residual, their sparse Jacobian blocks
 (scipy CSC, pattern from the symbols) and the output signals are generated
 with common-subexpression elimination (:mod:`hpsnet.codegen`) and cached
@@ -63,6 +66,7 @@ class CompiledTime(GeneratedFunctions):
     sources: dict
     patterns: dict                 # name -> (rows, cols, shape)
     a_diagonal: bool = False
+    a_state: bool = False          # A depends on the DOF displacements (configuration-dependent constraint)
     _fns: dict = field(default_factory=dict, repr=False, compare=False)
 
     def param_vector(self, values: dict | None = None) -> np.ndarray:
@@ -112,7 +116,9 @@ def compile_time(model, sc: Scenario, ts: TimeSymbolic | None = None) -> Compile
 
     A_e = [(i, j, ts.A[i, j]) for i in range(ts.A.shape[0]) for j in range(ts.A.shape[1]) if ts.A[i, j] != 0]
     pat("A", A_e, (nd, nd))
-    a_diag = all(i == j for (i, j, _) in A_e) and len(A_e) == nd
+    ystate = set(ts.y)
+    a_state = any(e.free_symbols & ystate for (_, _, e) in A_e)
+    a_diag = all(i == j for (i, j, _) in A_e) and len(A_e) == nd and not a_state
     by = _sparse_entries(ts.b, ts.y)
     bz = _sparse_entries(ts.b, ts.z)
     gy = _sparse_entries(ts.g, ts.y)
@@ -121,8 +127,17 @@ def compile_time(model, sc: Scenario, ts: TimeSymbolic | None = None) -> Compile
     pat("b_z", bz, (nd, na))
     pat("g_y", gy, (na, ny))
     pat("g_z", gz, (na, na))
+    if a_state:
+        # configuration-dependent inertia: A(y) per call and ∂(A·ẏ_d)/∂y for the Jacobian (ẏ_d = the dsyms)
+        Ad = ts.A * sp.Matrix(ts.dsyms)
+        ay = _sparse_entries(list(Ad), ts.y)
+        pat("A_y", ay, (nd, ny))
+        a_src = {"td_A": generate("td_A", allv, [col(A_e)], scalar=True),
+                 "td_Ay": generate("td_Ay", allv + list(ts.dsyms), [col(ay)], scalar=True)}
+    else:
+        a_src = {"td_A": generate("td_A", list(ts.params), [col(A_e)], scalar=True)}
     src = {
-        "td_A": generate("td_A", list(ts.params), [col(A_e)], scalar=True),
+        **a_src,
         "td_b": generate("td_b", allv, [sp.Matrix([[e] for e in ts.b]) if ts.b else sp.zeros(0, 1)], scalar=True),
         "td_jac": generate("td_jac", allv, [col(by), col(bz), col(gy), col(gz)], scalar=True),
     }
@@ -149,7 +164,7 @@ def compile_time(model, sc: Scenario, ts: TimeSymbolic | None = None) -> Compile
         file=model.file, model_name=model.name, scenario=sc, params=[p.name for p in ts.params],
         values=np.array([model.symbols[p.name] for p in ts.params], float), states=[s.name for s in ts.y],
         algebraic=[s.name for s in ts.z], n_mech=ts.n_mech, dofs=list(ts.dofs), state_kinds=list(ts.state_kinds),
-        columns=list(names), sources=src, patterns=patterns, a_diagonal=a_diag)
+        columns=list(names), sources=src, patterns=patterns, a_diagonal=a_diag, a_state=a_state)
 
 
 def _fast_kernels(ts: TimeSymbolic, A_e, by, src: dict, patterns: dict) -> None:

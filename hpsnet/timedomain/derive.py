@@ -10,7 +10,11 @@ flows ``linear=False`` included).  From the same symbols as the other analyses:
    (a ``SpeedSource``) lives in ``x_p(t)``.  The node balances (all flows,
    hydraulic forces and friction included) projected with ``Tᵀ`` give one
    equation per DOF.  The states are the DOF displacements ``u`` and
-   velocities ``w = u̇``.  A massless node that ``assemble`` condenses
+   velocities ``w = u̇``.  With a configuration-dependent constraint (a
+   variable-ratio gear) the exact coordinates ``X(u, t)`` of
+   ``MechanicalSystem.node_coords_exact`` are used: ``v = J(u)·w + ∂X/∂t``,
+   ``a = J·ü + (∂v/∂u)·w + ∂v/∂t`` (the velocity terms), projected with
+   ``J(u)ᵀ``; the mass matrix then depends on ``u``.  A massless node that ``assemble`` condenses
    statically must carry stiffness only: a hydraulic force there is rejected.
 2. **Hydraulics.**  Node pressures and component variables (``eq.variable``)
    are the candidate unknowns; the equations are the hydraulic node balances
@@ -29,7 +33,8 @@ flows ``linear=False`` included).  From the same symbols as the other analyses:
 
 4. **Form.**  The remaining equations are ``A·ẏ_d + b(t, y, z) = 0`` (rows
    with a derivative, ``A`` must depend on parameters only: masses,
-   capacitances, inductances) and ``g(t, y, z) = 0`` (the rest).  When there
+   capacitances, inductances -- except the mechanical block, which may depend
+   on the DOF displacements: A(y)·ẏ = −b is then solved per call) and ``g(t, y, z) = 0`` (the rest).  When there
    are no algebraic unknowns left this is the explicit ODE
    ``ẏ = f(t, y; p)``.  Otherwise (a junction without capacitance, e.g. a
    valve fed straight from a pump, thesis Fig. 3.10) the system is treated as
@@ -76,7 +81,8 @@ class TimeSymbolic:
     dofs: list
     dof_kinds: list
     dsyms: list              # derivative symbols of y[n_mech:] (ü, ṗ, var')
-    A: Any                   # sympy Matrix n_d x n_d (parameters only)
+    A: Any                   # sympy Matrix n_d x n_d (parameters only; or, for a configuration-dependent
+                             # constraint, its mechanical block in the DOF displacements u)
     b: list                  # n_d expressions
     g: list                  # n_a expressions
     state_kinds: list        # per y: "rot", "rot.v", "trans", "trans.v", "hyd", "var:<prefix>"
@@ -124,13 +130,21 @@ def derive(model, sc: Scenario) -> TimeSymbolic:
         a_syms = list(sysm.udd)
         w_syms = [sp.Symbol(d + ".v") for d in dofs]
         ud_to_w = dict(zip(sysm.ud, w_syms))
-        xq = sp.Matrix([sysm.node_coords[n] for n in mech])
-        Tfull = jacobian(list(xq), u_syms)
-        xp = xq - Tfull * sp.Matrix(u_syms)
-        xpd = xp.diff(t).applyfunc(drop_delta)
-        xpdd = xpd.diff(t).applyfunc(drop_delta)
-        vq = Tfull * sp.Matrix(w_syms) + xpd
-        aq = Tfull * sp.Matrix(a_syms) + xpdd
+        if sysm.node_coords_exact is None:
+            xq = sp.Matrix([sysm.node_coords[n] for n in mech])
+            Tfull = jacobian(list(xq), u_syms)
+            xp = xq - Tfull * sp.Matrix(u_syms)
+            xpd = xp.diff(t).applyfunc(drop_delta)
+            xpdd = xpd.diff(t).applyfunc(drop_delta)
+            vq = Tfull * sp.Matrix(w_syms) + xpd
+            aq = Tfull * sp.Matrix(a_syms) + xpdd
+        else:
+            # a configuration-dependent constraint: x = X(u, t), v = J(u)·w + ∂X/∂t,
+            # a = J·a_u + (∂v/∂u)·w + ∂v/∂t (the velocity terms of the exact constraint)
+            xq = sp.Matrix([sysm.node_coords_exact[n] for n in mech])
+            Tfull = jacobian(list(xq), u_syms)
+            vq = Tfull * sp.Matrix(w_syms) + xq.diff(t).applyfunc(drop_delta)
+            aq = Tfull * sp.Matrix(a_syms) + jacobian(list(vq), u_syms) * sp.Matrix(w_syms) + vq.diff(t).applyfunc(drop_delta)
         for i, n in enumerate(mech):
             sub[node_syms[n][0]] = xq[i]
             sub[node_syms[n][1]] = vq[i]
@@ -241,9 +255,14 @@ def derive(model, sc: Scenario) -> TimeSymbolic:
     zero_d = {d: 0 for d in dsyms}
     b = [e.xreplace(zero_d) for e in Erows]
     states = set(u_syms) | set(w_syms) | set(diff_states) | set(alg) | {t}
-    for e in A:
-        if e.free_symbols & states:
-            raise model.error("a mass, capacitance or inductance depends on the state or on time: not supported by the time-domain solver")
+    mech_states = set(u_syms)
+    for i, e in enumerate(A.tolist()):
+        for j, aij in enumerate(e):
+            dep = aij.free_symbols & states
+            # a configuration-dependent inertia (rows and columns of the DOF accelerations, depending on the
+            # displacements u only) is solved per call: A(y)·ẏ = −b (Problem)
+            if dep and not (dep <= mech_states and i < len(w_syms) and j < len(w_syms)):
+                raise model.error("a mass, capacitance or inductance depends on the state or on time: not supported by the time-domain solver")
     for i, e in enumerate(b):
         if e.free_symbols & (dset | a_set):
             raise model.error(f"{row_names[drow[i]]}: the equation is not linear in the time derivatives")

@@ -5,6 +5,9 @@
 solvers, the inner Newton solve of an index-1 DAE's algebraic unknowns
 (``solve_z``; a failure raises :class:`InnerFailure`), the output columns, and,
 for an explicit ODE with diagonal A, the fast path ``f = L·y + r(t, y_S)``.
+A configuration-dependent mass matrix (``ct.a_state``: a variable-ratio gear with inertia on its
+eliminated node) is factorised per call (sparse LU of A(t, y), reused while (t, y) is unchanged)
+and the Jacobian is ``df/dy = −A⁻¹(b_y + ∂(A·ẏ_d)/∂y)`` with ∂(A·ẏ_d)/∂y generated from the symbols.
 
 :class:`FastODE` is that fast path as the ``ode`` of the RODAS4 integrator
 (:mod:`hpsnet.rosenbrock`): the exact Jacobian (constant entries once, ≈ 20
@@ -39,11 +42,17 @@ class Problem:
         if self.na:
             self._g = ct._fn("td_g")
         self._pl = [float(v) for v in p]
-        A = ct._sparse("A", ct._fn("td_A")(self._pl)[0])
         nd = self.n - self.nm
-        if A.shape != (nd, nd):  # pragma: no cover - guarded at derivation
+        #: A depends on the configuration: factorised per call (rhs, jac), see _solve_A
+        self.a_state = bool(getattr(ct, "a_state", False))
+        A = None if self.a_state else ct._sparse("A", ct._fn("td_A")(self._pl)[0])
+        if A is not None and A.shape != (nd, nd):  # pragma: no cover - guarded at derivation
             raise ModelError("internal: A has the wrong shape")
-        if ct.a_diagonal:
+        if self.a_state:
+            self.Ainv = None
+            self._dinv = None
+            self._A_at = None
+        elif ct.a_diagonal:
             dg = A.diagonal()
             if np.any(dg == 0):
                 raise ModelError("a zero mass, capacitance or inductance at these parameter values", file=ct.file)
@@ -148,11 +157,33 @@ class Problem:
             b = self._b(self._pl + [float(t)] + y.tolist() + z.tolist())[0][:, 0]
         except (ValueError, OverflowError, ZeroDivisionError):
             return np.full(self.n, np.nan)   # outside the domain of a function: the solver retries a smaller step
-        if self._dinv is not None:
+        if self.a_state:
+            try:
+                fd = -self._lu_A(t, y, z).solve(b)
+            except (ValueError, OverflowError, ZeroDivisionError, RuntimeError):
+                return np.full(self.n, np.nan)
+        elif self._dinv is not None:
             fd = -self._dinv * b
         else:
             fd = -(self.Ainv @ b)
         return np.concatenate([y[self.nm:2 * self.nm], fd])
+
+    def _lu_A(self, t, y, z):
+        """The sparse LU of A(t, y) (configuration-dependent inertia), reused while (t, y) is unchanged."""
+        from scipy.sparse.linalg import splu
+
+        key = (float(t), y.tobytes())
+        if self._A_at is not None and self._A_at[0] == key:
+            return self._A_at[1]
+        vals = self.ct._fn("td_A")(self._pl + [float(t)] + y.tolist() + z.tolist())[0]
+        A = self.ct._sparse("A", vals).tocsc()
+        try:
+            lu = splu(A)
+        except RuntimeError:
+            raise ModelError(f"the mass matrix is singular in the configuration reached at t = {float(t):.6g} s",
+                             file=self.ct.file) from None
+        self._A_at = (key, lu)
+        return lu
 
     def jac(self, t, y):
         import scipy.sparse as sps
@@ -167,7 +198,17 @@ class Problem:
             Gz = self.ct._sparse("g_z", gz).toarray()
             dzdy = -np.linalg.solve(Gz, Gy.toarray())
             Jb = Jb + sps.csc_matrix(Bz @ dzdy)
-        bottom = -(self.Ainv @ Jb)
+        if self.a_state:
+            # A(y)·ẏ_d = −b: ∂ẏ_d/∂y = −A⁻¹(b_y + ∂(A·ẏ_d)/∂y) at the current ẏ_d (dz/dy enters only
+            # through b: A depends on the DOF displacements alone)
+            head = self._pl + [float(t)] + y.tolist() + z.tolist()
+            b = self._b(head)[0][:, 0]
+            lu = self._lu_A(t, y, z)
+            fd = -lu.solve(b)
+            Ay = self.ct._sparse("A_y", self.ct._fn("td_Ay")(head + fd.tolist())[0])
+            bottom = sps.csc_matrix(-lu.solve((Jb + Ay).toarray()))
+        else:
+            bottom = -(self.Ainv @ Jb)
         if self._top is not None:
             return sps.vstack([self._top, bottom]).tocsc()
         return sps.csc_matrix(bottom)
