@@ -325,6 +325,50 @@ class OpenCentreValve(Component):
         eq.flow("T", -q3 - q4)
 
 
+
+class SpeedSensitiveValve(OpenCentreValve):
+    """Speed-sensitive four-way open-centre rotary valve (thesis 6.3, the VARIATRONIC valve; Fig 6.10).
+
+    :class:`OpenCentreValve` with the orifice areas from a 2-D lookup table instead of eq 3.27:
+    ``area`` is the CLOSING orifice's area A(φ, v) against the twist φ = x(spool) − x(sleeve) [rad]
+    and the vehicle speed v [m/s] (the parameter ``vehicle_speed``, normally a model parameter), and
+    the opening orifices have A(−φ, v) -- the same open/closing orifice logic as eq 3.27, so the
+    valve is symmetric and at φ = 0 all four orifices have the neutral area A(0, v).  Everything
+    else (the four regularised turbulent orifices, the flow-gain option, the ports) is the parent's.
+
+    Fig 6.10's shape is the table's business: the area falls with the twist at every speed and, at a
+    given twist, is smaller at a lower speed (more pressure at parking).  Keep A(0, v) independent
+    of v if the on-centre pressure is not to change with speed (``models/hps_speed_sensitive.toml``
+    does).  The areas are bounded below by ``area_min`` (a leakage area, smoothly, like the parent),
+    so a table that reaches zero still gives a solvable network.  The vehicle speed enters the time
+    domain and the linearisations as a parameter (constant in a run); the table's analytic partial
+    derivatives give the flow gains ∂q/∂φ and the sensitivities to ``vehicle_speed``.
+    """
+
+    summary = "speed-sensitive open-centre rotary valve: orifice areas from a table of twist and vehicle speed (thesis 6.3)"
+    parameters = {
+        "Cd": Param("", default=0.7, positive=True, doc="discharge coefficient (thesis Table 4.1: 0.7)"),
+        "area": Param("m^2", nonnegative=True, table=("rad", "m/s"),
+                      doc="closing orifice area A(twist, vehicle speed); the opening orifices have A(-twist, speed)"),
+        "vehicle_speed": Param("m/s", nonnegative=True, doc="vehicle speed (the table's second argument)"),
+        "area_min": Param("m^2", default=1e-9, positive=True, doc="leakage area (lower bound of every orifice)"),
+        "p_transition": Param("Pa", default=1000.0, positive=True, doc="laminar/turbulent blend pressure"),
+        **_fluid("density"),
+    }
+
+    @classmethod
+    def validate(cls, values):
+        return []          # the table's bounds (nonnegative) are checked where it is read
+
+    def areas(self, sym, phi):
+        v, a_min = self.vehicle_speed, self.area_min
+
+        def bounded(a):
+            return a_min + _smooth_max0(sym, a - a_min, a_min)
+
+        return bounded(self.area(-phi, v)), bounded(self.area(phi, v))     # (opening, closing)
+
+
 class Cylinder(Component):
     """Double-rod power cylinder (thesis 3.25, 5.20).
 

@@ -1,7 +1,7 @@
 """The steering layer's subcommands and the thesis form's options (registered through
 :mod:`steering.plugin`; see :mod:`hpsnet.plugins`).
 
-    hpsnet valve FILE [--twist-max 3deg] [--points 61] [--plot PATH.png] [--json]
+    hpsnet valve FILE [--twist-max 3deg] [--points 61] [--family 'NAME=V1,V2,...'] [--plot PATH.png] [--json]
     hpsnet stability FILE [--twist-max 3deg] [--points 31] [--sliding V] [--band F0 F1] [--plot PATH.png] [--json]
     hpsnet coupling FILE [--latex] [--json] [--s1 ...] [--s2 ...] [--c1 ...] [--no-pu-row]
     hpsnet roots|shape|sweep FILE --form thesis [--s1 mass|literal] [--s2 rod|relative] [--c1 5.24|list] [--no-pu-row]
@@ -64,6 +64,8 @@ def cmd_valve(args) -> int:
     from .valve import SIGNALS_VALVE, plot_valve, valve_characteristic
 
     say = _say(not args.quiet)
+    if args.family is not None:
+        return _valve_family(args, say)
     res = valve_characteristic(args.file, twist_max=args.twist_max, points=args.points, use_cache=not args.no_cache, progress=say)
     if res["missing"] and say:
         say(f"not declared in [analysis.signals]: {', '.join(res['missing'])}"
@@ -83,6 +85,38 @@ def cmd_valve(args) -> int:
     print(table(head, rows, title=f"{res['model']}: quasi-static valve characteristic (cylinder blocked, steady hydraulics)"))
     if res["boost_curve"] is None:
         print("\nno boost curve: declare steering_torque in [analysis.signals]")
+    if args.plot:
+        print(f"written {args.plot}")
+    return 0
+
+
+def _valve_family(args, say) -> int:
+    """``hpsnet valve FILE --family 'NAME=V1,V2,...'``: the family of boost curves (thesis Fig 6.11)."""
+    from hpsnet.report import dump_json, table
+
+    from .valve import plot_family, valve_family
+
+    res = valve_family(args.file, args.family, twist_max=args.twist_max, points=args.points, use_cache=not args.no_cache,
+                       progress=say)
+    if args.plot:
+        plot_family(res, args.plot)
+    if args.json:
+        dump_json(res)
+        return 0
+    unit = res["unit"]
+    labels = [f"{m['label']}" for m in res["family"]]
+    print(f"{res['model']}: family of boost curves over {res['parameter']}"
+          + (f" [{unit}]" if unit else "") + " (quasi-static, cylinder blocked, steady hydraulics)")
+    print("  " + ", ".join(f"{m['label']} = {m['value']:.6g} (SI)" for m in res["family"]))
+    head = ["steering torque [N m]"] + [f"p [MPa] {lab}" for lab in labels]
+    rows = [[a["steering_torque"]] + [p / 1e6 for p in a["cylinder_pressure"]] for a in res["at_torque"]]
+    print()
+    print(table(head, rows, title="cylinder pressure at steering torques (twist >= 0, interpolated on the curve)"))
+    if all(m["boost_force"] is not None for m in res["family"]):
+        head = ["steering torque [N m]"] + [f"F [N] {lab}" for lab in labels]
+        rows = [[a["steering_torque"]] + list(a["boost_force"]) for a in res["at_torque"]]
+        print()
+        print(table(head, rows, title="boost force at steering torques"))
     if args.plot:
         print(f"written {args.plot}")
     return 0
@@ -138,6 +172,9 @@ def register_cli(add, common) -> None:
     p = add("valve", cmd_valve, "quasi-static valve characteristic: cylinder pressure vs twist, boost curve (Fig 4.15)")
     p.add_argument("--twist-max", default="3deg", help="largest twist (a number in rad or a quantity, default 3deg)")
     p.add_argument("--points", type=int, default=61)
+    p.add_argument("--family", metavar="NAME=V1,V2,...", default=None,
+                   help="the characteristic of each variant with the parameter NAME set to V1, V2, ... (quantities or SI "
+                        "numbers): the family of boost curves (thesis Fig 6.11, e.g. 'vehicle_speed=0 km/h,50 km/h')")
     p.add_argument("--plot", metavar="PATH.png")
     p.add_argument("--quiet", action="store_true")
     p = add("stability", cmd_stability, "stability map over twist: max Re of the eigenvalues in 5-50 Hz, predicted shudder onset")
