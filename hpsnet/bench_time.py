@@ -15,6 +15,11 @@ On the benchmark model's scenario ``rate_3`` (steering wheel at 3 rad/s, pump ri
   two over that same first span, relative to each signal's range there, over the signals a
   plugin names (``BENCHMARKS["time_signals"]``; else the scenario's declared signals) and
   every DOF (``worst`` names it).
+* ``end_to_end``: a fresh ``hpsnet simulate MODEL --scenario rate_3 --out F --json`` process
+  with the derivation cached (interpreter start, imports, loading, the initial state,
+  integration, output sampling and writing), best of ``repeat``: ``csv_s`` / ``npz_s`` its wall
+  time writing a CSV / an npz; ``integration_s`` the integration's own wall time as the run
+  reports it (``stats.wall_s``); ``ratio_csv`` / ``ratio_npz`` = end to end / integration.
 
   RK4 at the thesis's 1e-5 s is UNSTABLE on this model: the valve-node pressures decay
   at ~6e5 1/s and RK4's real stability interval is |h·λ| ≤ 2.785.  So ``rk4_s`` and
@@ -52,6 +57,35 @@ def max_dev_rel(a, b, names) -> tuple[float, str]:
         if d > worst:
             worst, which = d, c
     return worst, which
+
+
+def end_to_end(model, repeat: int, say) -> dict:
+    """Fresh ``hpsnet simulate`` processes (cache warm): wall time against the integration's own."""
+    import json
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    out = {"scenario": SCENARIO}
+    with tempfile.TemporaryDirectory() as tmp:
+        for ext in ("csv", "npz"):
+            path = os.path.join(tmp, f"run.{ext}")
+            cmd = [sys.executable, "-m", "hpsnet", "simulate", str(model), "--scenario", SCENARIO, "--out", path, "--json"]
+            subprocess.run(cmd, capture_output=True, text=True, check=True)          # the cache is warm after this one
+            best, integ = None, None
+            for _ in range(max(1, repeat)):
+                t0 = time.perf_counter()
+                run = subprocess.run(cmd, capture_output=True, text=True, check=True)
+                wall = time.perf_counter() - t0
+                if best is None or wall < best:
+                    best, integ = wall, float(json.loads(run.stdout)["stats"]["wall_s"])
+            out[f"{ext}_s"] = best
+            out[f"integration_{ext}_s"] = integ
+            out[f"ratio_{ext}"] = best / integ
+            say(f"time domain: end to end ({ext}) {best:.2f} s, integration {integ:.2f} s")
+    out["integration_s"] = out["integration_csv_s"]
+    return out
 
 
 def bench(res: dict, model, repeat: int, say) -> None:
@@ -132,6 +166,8 @@ def bench(res: dict, model, repeat: int, say) -> None:
         "jacobian_spectral_radius": rho,
         "signals": names,
     }
+    say("time domain: end to end (fresh `hpsnet simulate` processes)")
+    e2e = res["end_to_end"] = end_to_end(model, min(repeat, 3), say)
     rows = res.setdefault("_rows", [])
     if rhs_row:
         rows.append(rhs_row)
@@ -143,4 +179,8 @@ def bench(res: dict, model, repeat: int, say) -> None:
         [f"time domain: RK4 h = {h_stable:g} s (largest stable), scaled from {span:g} s", f"{rk_s:.1f} s ({rk_meas:.2f} s measured)", ""],
         ["time domain: RK4 (stable step) / stiff", f"{rk_s / stiff_s:.1f}x", "≥ 20x"],
         [f"time domain: max deviation stiff vs RK4 (stable step) over [0, {span:g}] s", f"{dev:.2e} ({worst})", "≤ 1e-2"],
+        [f"time domain: warm `simulate` end to end / integration, CSV ({e2e['csv_s']:.2f} s / {e2e['integration_csv_s']:.2f} s)",
+         f"{e2e['ratio_csv']:.2f}", "≤ 1.5"],
+        [f"time domain: warm `simulate` end to end / integration, npz ({e2e['npz_s']:.2f} s / {e2e['integration_npz_s']:.2f} s)",
+         f"{e2e['ratio_npz']:.2f}", ""],
     ])

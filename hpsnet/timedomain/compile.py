@@ -78,6 +78,34 @@ class CompiledTime(GeneratedFunctions):
                 raise ModelError(f"unknown parameter {k!r}{suggest(k, self.params)}", file=self.file) from None
         return p
 
+    def fast_order(self) -> np.ndarray:
+        """The reverse Cuthill-McKee order of the fast path's Jacobian pattern (symmetrised, diagonal
+        included), in which :class:`~hpsnet.timedomain.problem.FastODE` integrates.  It depends on the
+        pattern only: computed once, at compilation, and cached with the compiled system, so a warm
+        run does not import scipy.sparse."""
+        perm = getattr(self, "_fast_order", None)
+        if perm is None:
+            import scipy.sparse as sps
+            from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+            n = len(self.states)
+            rows = np.concatenate([self.patterns["f_y_const"][0], self.patterns["f_y_var"][0]]).astype(np.int64)
+            cols = np.concatenate([self.patterns["f_y_const"][1], self.patterns["f_y_var"][1]]).astype(np.int64)
+            pat = sps.coo_matrix((np.ones(rows.size), (rows, cols)), shape=(n, n)).tocsr()
+            pat = (pat + pat.T + sps.identity(n, format="csr")).tocsr()
+            perm = self._fast_order = np.asarray(reverse_cuthill_mckee(pat, symmetric_mode=True), dtype=np.int64)
+        return perm
+
+    def dense(self, name, data) -> np.ndarray:
+        """The dense matrix of generated non-zero values (pattern fixed at derivation), no scipy."""
+        flat = self._fns.get(("dense", name))
+        if flat is None:
+            rows, cols, shape = self.patterns[name]
+            flat = self._fns[("dense", name)] = (np.asarray(rows, np.int64) * shape[1] + np.asarray(cols, np.int64), shape)
+        idx, shape = flat
+        # bincount sums repeated entries, as the CSC constructor does
+        return np.bincount(idx, weights=np.asarray(data, float).ravel(), minlength=shape[0] * shape[1]).reshape(shape)
+
     def _sparse(self, name, data):
         """CSC matrix from the generated non-zero values (pattern fixed at derivation)."""
         import scipy.sparse as sps
@@ -160,11 +188,14 @@ def compile_time(model, sc: Scenario, ts: TimeSymbolic | None = None) -> Compile
                              "(a time derivative or an eliminated quantity)", file=model.file, where=f"signal {nme!r}")
     # vectorised over samples: every argument row is an array of samples; t the vectorised extra argument
     src["td_out"] = _generate_outputs("td_out", list(ts.params) + list(ts.y) + list(ts.z), exprs, ts.t)
-    return CompiledTime(
+    ct = CompiledTime(
         file=model.file, model_name=model.name, scenario=sc, params=[p.name for p in ts.params],
         values=np.array([model.symbols[p.name] for p in ts.params], float), states=[s.name for s in ts.y],
         algebraic=[s.name for s in ts.z], n_mech=ts.n_mech, dofs=list(ts.dofs), state_kinds=list(ts.state_kinds),
         columns=list(names), sources=src, patterns=patterns, a_diagonal=a_diag, a_state=a_state)
+    if "td_fk" in src:
+        ct.fast_order()        # computed now, cached with the system: a warm run needs no scipy.sparse
+    return ct
 
 
 def _fast_kernels(ts: TimeSymbolic, A_e, by, src: dict, patterns: dict) -> None:

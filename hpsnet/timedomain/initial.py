@@ -105,12 +105,12 @@ def steady_hydraulics(prob: Problem, y0, hidx):
 
     def J(x):
         by, bz, gy, gz = prob._jac(split(x))
-        top = [ct._sparse("b_y", by).toarray()[np.ix_(bidx, hidx)]]
+        top = [ct.dense("b_y", by)[np.ix_(bidx, hidx)]]
         if na:
-            top.append(ct._sparse("b_z", bz).toarray()[bidx])
+            top.append(ct.dense("b_z", bz)[bidx])
         rows_ = [np.hstack(top)]
         if na:
-            rows_.append(np.hstack([ct._sparse("g_y", gy).toarray()[:, hidx], ct._sparse("g_z", gz).toarray()]))
+            rows_.append(np.hstack([ct.dense("g_y", gy)[:, hidx], ct.dense("g_z", gz)]))
         return np.vstack(rows_)
 
     x0 = np.concatenate([y0[hidx], prob.z])

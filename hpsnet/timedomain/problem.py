@@ -30,8 +30,8 @@ class Problem:
     """
 
     def __init__(self, ct, p: np.ndarray):
-        import scipy.sparse as sps
-
+        # scipy.sparse is imported only off the fast path (it costs ~0.15 s of a warm ``simulate``):
+        # ``Ainv`` and the Jacobian's top block are built on first use
         self.ct = ct
         self.p = p
         self.n = len(ct.states)
@@ -45,36 +45,33 @@ class Problem:
         nd = self.n - self.nm
         #: A depends on the configuration: factorised per call (rhs, jac), see _solve_A
         self.a_state = bool(getattr(ct, "a_state", False))
-        A = None if self.a_state else ct._sparse("A", ct._fn("td_A")(self._pl)[0])
-        if A is not None and A.shape != (nd, nd):  # pragma: no cover - guarded at derivation
-            raise ModelError("internal: A has the wrong shape")
+        self._Ainv = None
         if self.a_state:
-            self.Ainv = None
             self._dinv = None
             self._A_at = None
-        elif ct.a_diagonal:
-            dg = A.diagonal()
-            if np.any(dg == 0):
-                raise ModelError("a zero mass, capacitance or inductance at these parameter values", file=ct.file)
-            self.Ainv = sps.diags(1.0 / dg).tocsc()
-            self._dinv = 1.0 / dg
         else:
-            Ad = A.toarray()
-            if np.linalg.matrix_rank(Ad) < nd:
-                raise ModelError("the mass/capacitance matrix is singular at these parameter values", file=ct.file)
-            Ai = np.linalg.inv(Ad)
-            Ai[np.abs(Ai) < 1e-300] = 0.0
-            self.Ainv = sps.csc_matrix(Ai)
-            self._dinv = None
+            Ad = ct.dense("A", ct._fn("td_A")(self._pl)[0])
+            if Ad.shape != (nd, nd):  # pragma: no cover - guarded at derivation
+                raise ModelError("internal: A has the wrong shape")
+            if ct.a_diagonal:
+                dg = np.diagonal(Ad).copy()
+                if np.any(dg == 0):
+                    raise ModelError("a zero mass, capacitance or inductance at these parameter values", file=ct.file)
+                self._dinv = 1.0 / dg
+            else:
+                if np.linalg.matrix_rank(Ad) < nd:
+                    raise ModelError("the mass/capacitance matrix is singular at these parameter values", file=ct.file)
+                Ai = np.linalg.inv(Ad)
+                Ai[np.abs(Ai) < 1e-300] = 0.0
+                self._Ainv_dense = Ai
+                self._dinv = None
         self.z = np.zeros(self.na)
         #: what the steady start pinned and how it was solved (set by initial_state)
         self.initial_report = None
         self.nfev = 0
         self.njev = 0
         self.nnewton = 0
-        top = sps.hstack([sps.csc_matrix((self.nm, self.nm)), sps.identity(self.nm, format="csc"),
-                          sps.csc_matrix((self.nm, self.n - 2 * self.nm))]) if self.nm else None
-        self._top = top
+        self._top_block = False
         # fast path (explicit ODE, diagonal A): hoisted plain-float kernels, see _fast_kernels
         self.fast = "td_fk" in ct.sources and not self.na
         if self.fast:
@@ -89,6 +86,25 @@ class Problem:
             self._rrows = pt["f_r"]
             self._ftrows = pt["f_t"]
             self._S = pt["f_S"]
+
+    @property
+    def Ainv(self):
+        """A⁻¹ as a sparse matrix (``None`` when A depends on the state), built on first use."""
+        if self._Ainv is None and not self.a_state:
+            import scipy.sparse as sps
+
+            self._Ainv = sps.diags(self._dinv).tocsc() if self._dinv is not None else sps.csc_matrix(self._Ainv_dense)
+        return self._Ainv
+
+    @property
+    def _top(self):
+        """The Jacobian's rows of the positions, [0 I 0] (sparse; ``None`` without DOFs)."""
+        if self._top_block is False:
+            import scipy.sparse as sps
+
+            self._top_block = sps.hstack([sps.csc_matrix((self.nm, self.nm)), sps.identity(self.nm, format="csc"),
+                                          sps.csc_matrix((self.nm, self.n - 2 * self.nm))]) if self.nm else None
+        return self._top_block
 
     # -- fast path: f = L·y + r(t, y_S), its Jacobian entries and ∂f/∂t --------------------
     def f_fast(self, t, y):
@@ -119,7 +135,7 @@ class Problem:
         for it in range(50):
             g, gz = self._g(args_head + z.tolist())
             g = g[:, 0]
-            Gz = self.ct._sparse("g_z", gz).toarray()
+            Gz = self.ct.dense("g_z", gz)
             self.nnewton += 1
             try:
                 dz = np.linalg.solve(Gz, -g)
@@ -195,7 +211,7 @@ class Problem:
         if self.na:
             Bz = self.ct._sparse("b_z", bz)
             Gy = self.ct._sparse("g_y", gy)
-            Gz = self.ct._sparse("g_z", gz).toarray()
+            Gz = self.ct.dense("g_z", gz)
             dzdy = -np.linalg.solve(Gz, Gy.toarray())
             Jb = Jb + sps.csc_matrix(Bz @ dzdy)
         if self.a_state:
@@ -218,7 +234,8 @@ class Problem:
         t = np.atleast_1d(np.asarray(t, float))
         nt = t.shape[0]
         Z = np.zeros((self.na, nt)) if Z is None else Z
-        args = np.vstack([np.repeat(self.p[:, None], nt, axis=1), Y, Z]) if (len(self.p) + len(Y) + len(Z)) else np.zeros((0, nt))
+        # parameters as scalars (they broadcast), states as sample rows: no (n_p + n_y) x n_t copy
+        args = self._pl + list(Y) + list(Z)
         out = self.ct._fn("td_out")(args, t)[0]
         return out.reshape(nt, -1).T
 
@@ -233,16 +250,12 @@ class FastODE:
     """
 
     def __init__(self, prob: "Problem"):
-        import scipy.sparse as sps
         from scipy.linalg import lapack
-        from scipy.sparse.csgraph import reverse_cuthill_mckee
 
         n = prob.n
         self.prob, self.n = prob, n
         rows, cols = prob._jrows, prob._jcols
-        pat = sps.coo_matrix((np.ones(rows.size), (rows, cols)), shape=(n, n)).tocsr()
-        pat = (pat + pat.T + sps.identity(n, format="csr")).tocsr()
-        perm = np.asarray(reverse_cuthill_mckee(pat, symmetric_mode=True), dtype=np.int64)
+        perm = prob.ct.fast_order()
         ip = np.empty(n, np.int64)
         ip[perm] = np.arange(n)
         self.perm, self.iperm = perm, ip

@@ -41,18 +41,14 @@ class Result:
     def csv_text(self) -> str:
         """The header ``t,<signal>,...`` and one row per sample, each value ``'%.9g'`` -- the text of
         ``np.savetxt(fmt="%.9g", delimiter=",")``, formatted a block of rows at a time with one
-        ``%`` over the block (a quarter faster than savetxt's row loop)."""
+        ``%`` over the block (a quarter faster than savetxt's row loop; measured faster than
+        ``repr``/``format`` joins, ``np.char.mod`` and ``ndarray.tofile``; formatting half the rows
+        in a forked process gained nothing on a loaded 2-core machine)."""
         arr = np.vstack([self.t[None, :], self.data]).T
-        parts = [",".join(["t"] + self.columns) + "\n"]
-        if arr.size:
-            n_rows, n_cols = arr.shape
-            row = ",".join(["%.9g"] * n_cols) + "\n"
-            block = 2048
-            full = row * block
-            for i in range(0, n_rows, block):
-                chunk = arr[i:i + block]
-                parts.append((full if chunk.shape[0] == block else row * chunk.shape[0]) % tuple(chunk.ravel().tolist()))
-        return "".join(parts)
+        head = ",".join(["t"] + self.columns) + "\n"
+        if not arr.size:
+            return head
+        return head + _format_rows(arr)
 
     def write(self, path: str) -> None:
         from ..report import atomic_write
@@ -61,7 +57,8 @@ class Result:
             import io
 
             buf = io.BytesIO()
-            np.savez_compressed(buf, t=self.t, data=self.data, columns=np.array(self.columns), complete=self.complete)
+            # uncompressed: deflate made a rate_3 result 27 % smaller but took 0.4 s of a 0.8 s integration (12x savez)
+            np.savez(buf, t=self.t, data=self.data, columns=np.array(self.columns), complete=self.complete)
             atomic_write(path, buf.getvalue())
         else:
             atomic_write(path, self.csv_text())
@@ -81,3 +78,15 @@ def partial_path(path: str) -> str:
     """Where the partial result of a failed run goes: ``out.csv`` -> ``out.partial.csv``."""
     base, ext = (path[:-4], path[-4:]) if path.endswith((".csv", ".npz")) else (path, ".csv")
     return f"{base}.partial{ext}"
+
+
+def _format_rows(arr: np.ndarray) -> str:
+    n_rows, n_cols = arr.shape
+    row = ",".join(["%.9g"] * n_cols) + "\n"
+    block = 2048
+    full = row * block
+    parts = []
+    for i in range(0, n_rows, block):
+        chunk = arr[i:i + block]
+        parts.append((full if chunk.shape[0] == block else row * chunk.shape[0]) % tuple(chunk.ravel().tolist()))
+    return "".join(parts)
