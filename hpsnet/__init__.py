@@ -28,3 +28,14 @@ def mechanical(path, *, use_cache: bool = True):
     from .system import mechanical as _m
 
     return _m(path, use_cache=use_cache)
+
+
+def __getattr__(name):
+    """``hpsnet.linearise(path, ...)``: the module :mod:`hpsnet.linearise`, callable (:func:`hpsnet.linearise.linearise`)."""
+    if name == "linearise":
+        import sys
+
+        from .linearise import linearise as _entry  # noqa: F401  (imports the submodule; it is callable)
+
+        return sys.modules[__name__ + ".linearise"]
+    raise AttributeError(f"module 'hpsnet' has no attribute {name!r}")

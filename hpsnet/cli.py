@@ -8,6 +8,7 @@ import re
 import sys
 
 from .cli_freq import register as register_frequency_commands
+from .cli_interop import register as register_interop_commands
 from .cli_study import register as register_study_commands
 from .cli_time import register as register_time_commands
 from .errors import ModelError
@@ -362,6 +363,7 @@ def _core_parser():
     register_frequency_commands(add)
     register_time_commands(add)
     register_study_commands(add)
+    register_interop_commands(add)
     p = add("bench", cmd_bench, "benchmarks (derivation, modal, generated code vs hand-written)", file=False)
     p.add_argument("--model", default=None, help="model to benchmark (default: bundled hps_typical)")
     p.add_argument("--repeat", type=int, default=5)

@@ -208,6 +208,10 @@ def cmd_linearise(args) -> int:
     sig = {s: float(out_sig[ct.columns.index(s)]) for s in ct.scenario.signals if s in ct.columns}
     big = float(np.max(np.abs(lam))) if lam.size else 1.0
     n_unst = int(np.sum(lam.real > 1e-9 * max(big, 1.0)))
+    if getattr(args, "export", None):                # the state space A, B, C, D at this state (hpsnet.linearise)
+        from .linearise import export_state_space
+
+        export_state_space(args.file, args.scenario, ct, y, t, args.export, where=where, use_cache=not args.no_cache)
     if args.json:
         dump_json({"model": ct.model_name, "at": where, "t": t, "n_states": prob.n, "eigenvalues": shown,
                    "unstable": n_unst, "signals": sig,
@@ -225,6 +229,8 @@ def cmd_linearise(args) -> int:
            f"({bm.imag / (2 * math.pi):.3f} Hz)" if bm is not None else ""))
     if sig:
         print("signals: " + ", ".join(f"{k} = {v:.6g}" for k, v in sig.items()))
+    if getattr(args, "export", None):
+        print(f"written {args.export} (A, B, C, D, states, inputs, outputs)")
     return 0
 
 
@@ -253,3 +259,6 @@ def register(add) -> None:
     p.add_argument("--fmax", type=float, default=None, metavar="HZ", help="list eigenvalues up to this frequency")
     p.add_argument("--states", action="store_true", help="--json: include the state vector")
     p.add_argument("--quiet", action="store_true")
+    p.add_argument("--export", metavar="SS.npz|SS.mat", default=None,
+                   help="write the state space A, B, C, D with states, inputs (the sources' values) and outputs (simulate's columns)")
+    p.set_defaults(outputs={"export": ("npz", "mat")})

@@ -220,3 +220,358 @@ def linearise_state(prob, y, t=0.0):
     J = prob.jac(t, y)
     lam = eigenvalues(J)
     return J, lam
+
+
+# =========================================================================== state space (issue 13)
+# The inputs of a linearised model are sources' values: a component parameter NAME = "component.param"
+# (a source's expression such as ``driver.tau``, or any parameter such as a pump's ``flow``).  The model
+# is copied with that parameter bound to ``(its value) + NAME.input``, a new model symbol of value 0, so
+# that the input is a plain parameter of every derivation: B = ∂f/∂u, D = ∂out/∂u symbolically.
+INPUT_SUFFIX = ".input"
+
+
+def source_values(model) -> list[str]:
+    """The sources' values of a model: every component parameter declared as an expression of t
+    (``component.param``), in file order."""
+    out = []
+    for cname, comp in model.components.items():
+        for pname, spec in type(comp).parameters.items():
+            if spec.expression and pname in model.params.get(cname, {}):
+                out.append(f"{cname}.{pname}")
+    return out
+
+
+def _check_input_name(model, name):
+    from .names import suggest
+
+    if not isinstance(name, str) or name.count(".") != 1:
+        raise model.error(f"an input is a component parameter COMPONENT.PARAM (a source's value such as "
+                          f"{', '.join(source_values(model)[:3]) or 'driver.tau'}), got {name!r}", where="--input")
+    cname, pname = name.split(".")
+    if cname not in model.components:
+        raise model.error(f"unknown component {cname!r}{suggest(cname, model.components)} in input {name!r}; sources' values: "
+                          f"{', '.join(source_values(model)) or 'none'}", where="--input")
+    comp = model.components[cname]
+    if pname not in model.params.get(cname, {}):
+        params = list(type(comp).parameters)
+        raise model.error(f"component {cname!r} ({comp.type_name()}) has no parameter {pname!r}{suggest(pname, params)}; "
+                          f"parameters: {', '.join(params) or 'none'}", where="--input")
+    return cname, pname
+
+
+def input_model(model, names):
+    """``model`` with each input ``component.param`` of ``names`` bound to ``(value) + component.param.input``
+    (a new symbol, value 0, unit of the parameter); the digest (cache key) records the inputs."""
+    import copy
+    import hashlib
+
+    from .model import ParamValue, as_model
+
+    model = as_model(model)
+    names = list(dict.fromkeys(names))
+    if not names:
+        return model
+    m = copy.copy(model)
+    m._flat = None
+    m.params = {c: dict(pv) for c, pv in model.params.items()}
+    m.symbols = dict(model.symbols)
+    m.symbol_units = dict(model.symbol_units)
+    m.components = {c: copy.copy(comp) for c, comp in model.components.items()}
+    for name in names:
+        cname, pname = _check_input_name(model, name)
+        pv = model.params[cname][pname]
+        if pv.expr is not None:
+            orig = pv.expr
+        elif pv.symbol is not None:
+            orig = pv.symbol
+        else:
+            orig = repr(float(pv.constant))
+        sym = name + INPUT_SUFFIX
+        m.symbols[sym] = 0.0
+        m.symbol_units[sym] = type(model.components[cname]).parameters[pname].unit
+        m.params[cname][pname] = ParamValue(None, expr=f"({orig}) + {sym}")
+    m.digest = hashlib.sha256(f"{model.digest}\0inputs\0{chr(0).join(names)}".encode()).hexdigest()
+    return m
+
+
+def check_inputs_enter(model, names) -> None:
+    """An input may not enter an ideal constraint (a prescribed motion: its value is not a forcing of
+    the linear model; give the prescribed node a force/torque source instead)."""
+    from .flatten import flatten
+
+    fl = flatten(model)
+    for name in names:
+        cname = name.split(".")[0]
+        sym = fl.psym[name + INPUT_SUFFIX]
+        rec = fl.context("time")[cname]
+        if any(sym in c.free_symbols for c in rec.constraints):
+            raise model.error(f"input {name!r} sets a prescribed motion (an ideal constraint): it is no forcing of the "
+                              "linearised model; use a force or torque source as the input", where="--input")
+
+
+@dataclass
+class _IOFunctions:
+    """Generated ∂b/∂u, ∂g/∂u, ∂out/∂y, ∂out/∂z, ∂out/∂u of a time-domain problem with inputs u."""
+
+    inputs: list
+    columns: list
+    sources: dict
+
+    def fn(self):
+        from .codegen import compile_source
+
+        f = getattr(self, "_compiled", None)
+        if f is None:
+            f = compile_source(self.sources["io"], "io")
+            self._compiled = f
+        return f
+
+    def __getstate__(self):
+        d = dict(self.__dict__)
+        d.pop("_compiled", None)
+        return d
+
+
+def _io_build(mi, sc, names):
+    """(CompiledTime, _IOFunctions) of the input model ``mi`` under ``sc`` (one derivation for both)."""
+    import sympy as sp
+
+    from .codegen import generate
+    from .symbolic import jacobian
+    from .timedomain.compile import compile_time
+    from .timedomain.derive import derive
+
+    ts = derive(mi, sc)
+    ct = compile_time(mi, sc, ts)
+    byname = {p.name: p for p in ts.params}
+    usyms = [byname[n + INPUT_SUFFIX] for n in names]
+
+    def jac(rows, syms):
+        if not rows or not syms:
+            return sp.zeros(len(rows), len(syms))
+        return jacobian(list(rows), list(syms))
+
+    outs = [ts.namespace[c] for c in ct.columns]
+    allv = list(ts.params) + [ts.t] + list(ts.y) + list(ts.z)
+    mats = [jac(ts.b, usyms), jac(ts.g, usyms), jac(outs, ts.y), jac(outs, ts.z), jac(outs, usyms)]
+    src = {"io": generate("io", allv, mats, scalar=True)}
+    return ct, _IOFunctions(list(names), list(ct.columns), src)
+
+
+def io_compiled(path, scenario=None, inputs=None, *, use_cache=True):
+    """The time-domain problem of ``path`` under ``scenario`` with the sources' values ``inputs`` (default:
+    every source's value that is a forcing) as parameters: (CompiledTime, _IOFunctions, input names)."""
+    from . import cache
+    from .model import as_model
+    from .timedomain.compile import scenario_model
+    from .timedomain.scenario import read_scenario
+
+    model = as_model(path)
+    sc = read_scenario(model.raw, scenario, model.file, t_end=None if scenario else 1.0)
+    run = scenario_model(model, sc)
+    if inputs is None:
+        mi0 = input_model(run, source_values(run))
+        names = []
+        for n in source_values(run):
+            try:
+                check_inputs_enter(mi0, [n])
+            except ModelError:
+                continue
+            names.append(n)
+    else:
+        names = list(dict.fromkeys(inputs))
+    mi = input_model(run, names)
+    check_inputs_enter(mi, names)
+    ct, io = cache.cached(mi, f"ss-{sc.name}-{sc.structure_key()}", lambda: _io_build(mi, sc, names), use_cache=use_cache)
+    ct.file = model.file
+    ct.scenario = sc
+    ct.values = np.array([mi.symbols[n] for n in ct.params], float)
+    return ct, io, names
+
+
+@dataclass
+class Linearisation:
+    """The time-domain model linearised at a state: ẋ = A x + B u, y = C x + D u (SI).
+
+    ``states``: the time-domain states (DOFs, ``DOF.v``, pressures, line variables); ``inputs``: the
+    sources' values (``component.param``); ``outputs``: the columns ``hpsnet simulate`` writes."""
+
+    model_name: str
+    where: str
+    t: float
+    y: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    states: list
+    inputs: list
+    outputs: list
+
+    @property
+    def eigenvalues(self) -> np.ndarray:
+        return eigenvalues(self.A)
+
+    def frequency_response(self, freq_hz, input: str, output: str) -> np.ndarray:
+        """C_i (jωI − A)⁻¹ B_j + D_ij at ``freq_hz`` (complex, SI)."""
+        j = self._index(self.inputs, input, "input")
+        i = self._index(self.outputs, output, "output")
+        n = self.A.shape[0]
+        out = np.empty(len(np.atleast_1d(freq_hz)), complex)
+        for k, f in enumerate(np.atleast_1d(np.asarray(freq_hz, float))):
+            x = np.linalg.solve(2j * math.pi * f * np.eye(n) - self.A, self.B[:, j])
+            out[k] = self.C[i] @ x + self.D[i, j]
+        return out
+
+    @staticmethod
+    def _index(names, name, what):
+        from .names import suggest
+
+        if name not in names:
+            raise ModelError(f"unknown {what} {name!r}{suggest(name, names)}; {what}s: {', '.join(names) or 'none'}",
+                             where=f"--{what}")
+        return names.index(name)
+
+    def to_control(self):
+        """The model as a ``control.StateSpace`` (python-control, the ``interop`` extra) with named
+        states, inputs and outputs."""
+        try:
+            import control
+        except ImportError:
+            raise ModelError("python-control is not installed: pip install 'hpsnet[interop]'") from None
+        return control.ss(self.A, self.B, self.C, self.D, states=control_names(self.states),
+                          inputs=control_names(self.inputs), outputs=control_names(self.outputs),
+                          name=control_names([self.model_name])[0])
+
+    def arrays(self) -> dict:
+        return {"A": self.A, "B": self.B, "C": self.C, "D": self.D, "states": np.array(self.states, dtype=str),
+                "inputs": np.array(self.inputs, dtype=str), "outputs": np.array(self.outputs, dtype=str)}
+
+    def export(self, path: str) -> None:
+        """Write ``A, B, C, D, states, inputs, outputs`` to ``PATH.npz`` (numpy) or ``PATH.mat`` (scipy.io)."""
+        import io as _io
+
+        from .report import atomic_write
+
+        buf = _io.BytesIO()
+        if str(path).lower().endswith(".mat"):
+            import scipy.io
+
+            d = self.arrays()
+            for k in ("states", "inputs", "outputs"):
+                d[k] = np.array(list(d[k]), dtype=object)
+            scipy.io.savemat(buf, d)
+        else:
+            np.savez(buf, **self.arrays())
+        atomic_write(path, buf.getvalue())
+
+
+def control_names(names) -> list[str]:
+    """Signal names as python-control accepts them (no '.'): ``push.F`` -> ``push_F``, ``rack.v`` ->
+    ``rack_v``; a name that would then repeat gets a numeric suffix."""
+    out, seen = [], set()
+    for n in names:
+        c = str(n).replace(".", "_")
+        base, k = c, 2
+        while c in seen:
+            c, k = f"{base}_{k}", k + 1
+        seen.add(c)
+        out.append(c)
+    return out
+
+
+def state_space(ct, io, prob, y, t=0.0, *, where="") -> Linearisation:
+    """A, B, C, D of the problem ``prob`` (of ``io_compiled``'s ``ct``) at the state ``y`` and time ``t``."""
+    t = float(t)
+    y = np.asarray(y, float)
+    A = prob.jac(t, y).toarray()
+    if not np.all(np.isfinite(A)):
+        raise ModelError("the Jacobian has non-finite entries at this operating point", file=ct.file)
+    z = prob.solve_z(t, y)
+    args = [float(v) for v in prob.p] + [t] + y.tolist() + z.tolist()
+    b_u, g_u, o_y, o_z, o_u = io.fn()(args)
+    nm, n = prob.nm, prob.n
+    m = len(io.inputs)
+    if prob.na:
+        _, bz, gy, gz = ct._fn("td_jac")(args)
+        Bz = ct.dense("b_z", bz)
+        Gy = ct.dense("g_y", gy)
+        Gz = ct.dense("g_z", gz)
+        dzdy = -np.linalg.solve(Gz, Gy)
+        dzdu = -np.linalg.solve(Gz, g_u)
+        bu = b_u + Bz @ dzdu
+        C = o_y + o_z @ dzdy
+        D = o_u + o_z @ dzdu
+    else:
+        bu, C, D = b_u, np.array(o_y, float), np.array(o_u, float)
+    B = np.zeros((n, m))
+    if getattr(prob, "a_state", False):             # configuration-dependent A: its LU at (t, y)
+        B[nm:, :] = -prob._lu_A(t, y, z).solve(np.asarray(bu, float))
+    else:
+        B[nm:, :] = -(prob.Ainv @ bu)       # ẏ = [w; −A⁻¹·b(t, y, z; u)]: the positions' rows do not see u
+    return Linearisation(ct.model_name, where, t, y.copy(), A, B, np.asarray(C, float).reshape(len(io.columns), n),
+                         np.asarray(D, float).reshape(len(io.columns), m), list(ct.states), list(io.inputs),
+                         list(io.columns))
+
+
+def linearise(path, scenario=None, *, at=None, operating=None, sliding=0.0, inputs=None, use_cache=True,
+              progress=None) -> Linearisation:
+    """The time-domain model of ``path`` linearised, as ``hpsnet linearise`` does: at the simulated state
+    of ``scenario`` at time ``at`` [s], or (``at=None``) at the static point of the operating input
+    ``operating`` (``{name: SI}``, at most one; default the model's value or 0) with ``sliding``.
+    ``inputs``: the sources' values that are the inputs (default: every source's value that is a forcing).
+    The result's ``.to_control()`` is a python-control ``StateSpace``; ``.export(path)`` writes it."""
+    from .inputs import single
+    from .model import as_model
+
+    if at is not None:
+        if scenario is None:
+            raise ModelError("at needs a scenario (the simulation that gives the state)", where="--at")
+        ct, io, names = io_compiled(path, scenario, inputs, use_cache=use_cache)
+        prob = ct.problem()
+        y = state_at(prob, ct.scenario, at, progress=progress)
+        return state_space(ct, io, prob, y, float(at), where=f"scenario {ct.scenario.name!r} at t = {float(at):g} s")
+    from .inputs import declared
+
+    model = as_model(path)
+    given = dict(operating or {})
+    if len(given) > 1:
+        raise ModelError(f"a static point takes one operating input, got {len(given)} ({', '.join(given)})", where="--input")
+    ct, io, names = io_compiled(path, scenario, inputs, use_cache=use_cache)
+    prob = ct.problem()
+    if not given and not declared(model):
+        # no operating input: at rest with every DOF at 0, the hydraulics in their steady state
+        from .timedomain.initial import steady_hydraulics
+
+        y = np.zeros(prob.n)
+        hidx = np.arange(2 * prob.nm, prob.n)
+        if hidx.size:
+            y = steady_hydraulics(prob, y, hidx)
+        return state_space(ct, io, prob, y, 0.0, where="static point at rest")
+    decl = single(model, next(iter(given), None))
+    phi = given.get(decl.name, 0.0)
+    imap = input_map(path, ct, name=decl.name)
+    y = static_state(prob, imap, phi, sliding=sliding or 0.0)
+    return state_space(ct, io, prob, y, 0.0, where=f"static point, {decl.name} {phi:.4g} {decl.unit}"
+                       + (f", sliding {sliding:g}" if sliding else ""))
+
+
+def export_state_space(path, scenario, ct, y, t, out, *, where="", inputs=None, use_cache=True) -> Linearisation:
+    """Write the state space at the state ``y`` (of ``ct``'s problem, as ``hpsnet linearise`` found it) to
+    ``out`` (.npz or .mat); the inputs model has the same states (checked)."""
+    cti, io, _ = io_compiled(path, scenario, inputs, use_cache=use_cache)
+    if list(cti.states) != list(ct.states):          # pragma: no cover - the same derivation with more parameters
+        raise ModelError("internal: the state space's states differ from the linearised model's", file=ct.file)
+    lin = state_space(cti, io, cti.problem(), y, t, where=where)
+    lin.export(out)
+    return lin
+
+
+class _CallableModule(__import__("types").ModuleType):
+    """``hpsnet.linearise(path, ...)`` calls :func:`linearise` (the module stays a module)."""
+
+    def __call__(self, *args, **kwargs) -> Linearisation:
+        return linearise(*args, **kwargs)
+
+
+__import__("sys").modules[__name__].__class__ = _CallableModule
