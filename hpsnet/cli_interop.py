@@ -1,13 +1,16 @@
 """Subcommands that carry a model into other tools (SPEC section 9, "Interop").
 
 * ``hpsnet frf MODEL --input SOURCE.PARAM --output SIGNAL --freq LO:HI:N`` -- frequency responses
-  (:mod:`hpsnet.frf`).
+  (:mod:`hpsnet.frf`);
+* ``hpsnet fmu MODEL --inputs ... --outputs ... --out X.fmu`` -- an FMI 2.0 co-simulation FMU
+  (:mod:`hpsnet.fmu`).
 
 The state-space export is an option of ``linearise`` (:mod:`hpsnet.cli_time`, :mod:`hpsnet.linearise`).
 """
 from __future__ import annotations
 
 from .errors import ModelError
+from .fmu import register_fmu_command
 
 
 # --------------------------------------------------------------------------- frf (hpsnet.frf)
@@ -105,3 +108,4 @@ def register_frf(add) -> None:
 def register(add) -> None:
     """Register the interop subcommands (``add`` as in :mod:`hpsnet.cli`)."""
     register_frf(add)
+    register_fmu_command(add)       # hpsnet fmu (hpsnet.fmu)

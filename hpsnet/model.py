@@ -431,12 +431,18 @@ def _build(raw: dict, fname: str, digest: str) -> Model:
             if spec.nonnegative and value < 0:
                 raise ModelError(f"must not be negative, got {value:g} {spec.unit}", where=pwhere)
             pv[pname] = ParamValue(sym)
-        cvalues = ComponentValues(symbols, pv, opt_values)
+        cvalues = ComponentValues(symbols, pv, opt_values, tables)
         for bad, msg in cls.validate(dict(cvalues)):
             raise ModelError(msg, where=f"{where}: parameter {bad!r}")
         comp = cls(cname, cvalues)
         components[cname] = comp
         params[cname] = pv
+    # a plain-number [parameters] entry that no component binds is a symbol too (SI), so an
+    # expression can name it (the FMU export's inputs: hpsnet.fmu)
+    for pname, pval in mparams_raw.items():
+        if pname not in symbols and isinstance(pval, (int, float)) and not isinstance(pval, bool):
+            symbols[pname] = float(pval)
+            symbol_units[pname] = ""
 
     # ---- connections -> nodes -------------------------------------------------
     conns = raw.get("connections", [])
