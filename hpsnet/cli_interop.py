@@ -3,13 +3,15 @@
 * ``hpsnet frf MODEL --input SOURCE.PARAM --output SIGNAL --freq LO:HI:N`` -- frequency responses
   (:mod:`hpsnet.frf`);
 * ``hpsnet fmu MODEL --inputs ... --outputs ... --out X.fmu`` -- an FMI 2.0 co-simulation FMU
-  (:mod:`hpsnet.fmu`).
+  (:mod:`hpsnet.fmu`);
+* ``hpsnet report MODEL --out report.html`` -- one self-contained HTML page (:mod:`hpsnet.htmlreport`).
 
 The state-space export is an option of ``linearise`` (:mod:`hpsnet.cli_time`, :mod:`hpsnet.linearise`).
 """
 from __future__ import annotations
 
 from .errors import ModelError
+from .htmlreport import register as register_report
 from .fmu import register_fmu_command
 
 
@@ -108,4 +110,5 @@ def register_frf(add) -> None:
 def register(add) -> None:
     """Register the interop subcommands (``add`` as in :mod:`hpsnet.cli`)."""
     register_frf(add)
+    register_report(add)            # hpsnet report (hpsnet.htmlreport)
     register_fmu_command(add)       # hpsnet fmu (hpsnet.fmu)
