@@ -26,14 +26,13 @@ def generate(name: str, params: list, outputs: list, *, extra_args: tuple = (), 
     then get a leading axis of that length.
     """
     import sympy as sp
-    from sympy.printing.numpy import NumPyPrinter
 
     if scalar:
         from sympy.printing.pycode import PythonCodePrinter
 
         printer = PythonCodePrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
     else:
-        printer = NumPyPrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
+        printer = _numpy_printer()
     argnames = {}
     for i, s in enumerate(params):
         argnames[s] = sp.Symbol(f"_p{i}")
@@ -94,6 +93,28 @@ def table_keys(source: str) -> list[str]:
     import ast
 
     return list(dict.fromkeys(ast.literal_eval(m) for m in _TABLE_REF.findall(source)))
+
+
+def _numpy_printer():
+    """sympy's NumPyPrinter with ``And``/``Or`` printed pairwise: sympy prints them as
+    ``numpy.logical_and.reduce((a, b, ...))``, which stacks its arguments, and an array condition
+    (on t or a state) cannot be stacked with a scalar one (on parameters only)."""
+    from sympy.printing.numpy import NumPyPrinter
+
+    class Printer(NumPyPrinter):
+        def _pairwise(self, fn, args):
+            out = self._print(args[0])
+            for a in args[1:]:
+                out = f"{fn}({out}, {self._print(a)})"
+            return out
+
+        def _print_And(self, expr):
+            return self._pairwise("numpy.logical_and", expr.args)
+
+        def _print_Or(self, expr):
+            return self._pairwise("numpy.logical_or", expr.args)
+
+    return Printer({"fully_qualified_modules": True, "allow_unknown_functions": False})
 
 
 def compile_source(source: str, name: str, tables=None):

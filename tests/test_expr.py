@@ -845,12 +845,10 @@ def test_fuzz_valid_expressions_differentiate_and_print(text):
                 compile_source(vec, "f")([], POINTS)
 
 
-@pytest.mark.xfail(strict=True, reason="hpsnet.codegen (sympy's NumPyPrinter) prints And/Or as "
-                   "numpy.logical_and.reduce((a, b)): an array condition (on t or a state) and a scalar one (on parameters only) cannot be stacked. Fix in "
-                   "codegen: print And/Or pairwise, numpy.logical_and(a, b) -- then remove this xfail")
 def test_vectorised_code_with_parameter_only_conditions():
     """A nested min/max/abs/clip/step with parameters folds into conditions mixing t-dependent and
-    parameter-only comparisons; the scalar code is fine, the vectorised numpy code is not."""
+    parameter-only comparisons: the vectorised numpy code prints And/Or pairwise, so an array
+    condition and a scalar one combine (sympy's logical_and.reduce stacked them and failed)."""
     from hpsnet.codegen import compile_source, generate
 
     K, A = NS["K"], NS["cylinder.A"]
