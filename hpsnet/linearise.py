@@ -28,6 +28,8 @@ Static operating point at an input value φ (:func:`static_state`)
 from __future__ import annotations
 
 import math
+import sys
+import types
 from dataclasses import dataclass
 
 import numpy as np
@@ -567,11 +569,12 @@ def export_state_space(path, scenario, ct, y, t, out, *, where="", inputs=None, 
     return lin
 
 
-class _CallableModule(__import__("types").ModuleType):
-    """``hpsnet.linearise(path, ...)`` calls :func:`linearise` (the module stays a module)."""
+class _CallableModule(types.ModuleType):
+    """``hpsnet.linearise(path, ...)`` calls :func:`linearise`: the package attribute ``linearise`` is
+    this submodule (Python sets it on import), so the module itself is made callable; it stays a module."""
 
     def __call__(self, *args, **kwargs) -> Linearisation:
         return linearise(*args, **kwargs)
 
 
-__import__("sys").modules[__name__].__class__ = _CallableModule
+sys.modules[__name__].__class__ = _CallableModule
