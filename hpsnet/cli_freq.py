@@ -102,32 +102,11 @@ def cmd_roots(args) -> int:
 
 
 def _map(prov, rect, roots, path, title=""):
-    from .plots import pyplot, save
+    from .plots import det_map, pyplot, save
 
-    plt = pyplot()
-    re0, re1, im0, im1 = rect
-    nx_, ny = 160, 400
-    xs = np.linspace(re0, re1, nx_)
-    ys = np.linspace(im0, im1, ny)
-    X, Y = np.meshgrid(xs, ys)
-    s = (X + 1j * Y).ravel()
-    out = np.empty(s.size)
-    for k in range(0, s.size, 4000):
-        sign, ld = np.linalg.slogdet(prov.T(s[k:k + 4000]))
-        out[k:k + 4000] = ld / np.log(10)
-    Z = out.reshape(X.shape)
-    fig, ax = plt.subplots(figsize=(6, 8))
-    m = ax.pcolormesh(X, Y, Z, shading="auto", cmap="viridis")
-    fig.colorbar(m, ax=ax, label="log10 |det T| (scaled)")
-    r = np.asarray(roots)
-    ax.plot(r.real, r.imag, "r+", ms=10, mew=1.5, label=f"{len(r)} certified roots")
-    ax.set_xlabel("Re λ [1/s]")
-    ax.set_ylabel("Im λ [rad/s]")
-    ax.legend(loc="upper left", fontsize=8)
-    ax.set_title(title, fontsize=8)
-    fig.tight_layout()
+    fig = det_map(prov.T, rect, roots, title=title)
     save(fig, path)
-    plt.close(fig)
+    pyplot().close(fig)
 
 
 # --------------------------------------------------------------------------- shape

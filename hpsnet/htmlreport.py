@@ -350,31 +350,9 @@ def modal_section(mech, progress=None):
 
 def det_map_png(prov, rect, roots, title="", grid=MAP_GRID) -> bytes:
     """``log10 |det T(λ)|`` over ``rect`` with the roots marked (as ``hpsnet roots --map``, coarser)."""
-    from .plots import pyplot
+    from .plots import det_map
 
-    plt = pyplot()
-    re0, re1, im0, im1 = rect
-    xs = np.linspace(re0, re1, grid[0])
-    ys = np.linspace(im0, im1, grid[1])
-    X, Y = np.meshgrid(xs, ys)
-    s = (X + 1j * Y).ravel()
-    out = np.empty(s.size)
-    for k in range(0, s.size, 4000):
-        _, ld = np.linalg.slogdet(prov.T(s[k:k + 4000]))
-        out[k:k + 4000] = ld / np.log(10)
-    Z = out.reshape(X.shape)
-    fig, ax = plt.subplots(figsize=(6, 7))
-    m = ax.pcolormesh(X, Y, Z, shading="auto", cmap="viridis")
-    fig.colorbar(m, ax=ax, label="log10 |det T| (scaled)")
-    r = np.asarray(roots)
-    if r.size:
-        ax.plot(r.real, r.imag, "r+", ms=10, mew=1.5, label=f"{len(r)} certified roots")
-        ax.legend(loc="upper left", fontsize=8)
-    ax.set_xlabel("Re λ [1/s]")
-    ax.set_ylabel("Im λ [rad/s]")
-    ax.set_title(title, fontsize=8)
-    fig.tight_layout()
-    return _fig_png(fig)
+    return _fig_png(det_map(prov.T, rect, roots, grid=grid, title=title, figsize=(6, 7)))
 
 
 def roots_section(model, rect, *, inputs=None, use_cache=True, progress=None, max_roots=200):

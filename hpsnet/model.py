@@ -245,6 +245,21 @@ def _libraries(raw) -> tuple[str, ...]:
     return tuple(libs) + library.DEFAULT_LIBRARIES
 
 
+def _load_table(val: dict, key: str, axis_units: tuple, spec, fname: str, where: str):
+    """The :class:`hpsnet.tables.Table` a parameter's TOML table gives, its values checked finite and
+    within the parameter's bounds (one-line errors naming the file and the parameter)."""
+    from .tables import check_values, from_spec
+
+    tab = from_spec(val, name=key, axis_units=axis_units, unit=spec.unit, base_dir=Path(fname).parent,
+                    file=fname, where=where)
+    try:
+        check_values(tab.values, "y", lambda m: ModelError(m, file=fname, where=where))
+        tab.check_bounds(positive=spec.positive, nonnegative=spec.nonnegative)
+    except ModelError as exc:
+        raise ModelError(exc.message, file=fname, where=where) from None
+    return tab
+
+
 def _cached_build(raw: dict, fname: str, digest: str, libraries: tuple[str, ...]) -> "Model":
     """``_build`` through the derivation cache: a model once validated is unpickled (no pint),
     keyed on its content digest and the code of hpsnet and of every library it uses."""
@@ -371,34 +386,16 @@ def _build(raw: dict, fname: str, digest: str) -> Model:
                     pv[pname] = ParamValue(None, constant=float(spec.default))
                 continue
             val = given[pname]
-            if isinstance(val, dict) and spec.table is not None:
-                from .tables import check_values, from_spec
-
+            if isinstance(val, dict):        # a lookup table: declared (Param.table) or of model parameters
                 tkey = f"{cname}.{pname}"
-                tab = from_spec(val, name=tkey, axis_units=tuple(spec.table), unit=spec.unit,
-                                base_dir=Path(fname).parent, file=fname, where=pwhere)
-                try:
-                    check_values(tab.values, "y", lambda m: ModelError(m, file=fname, where=pwhere))
-                    tab.check_bounds(positive=spec.positive, nonnegative=spec.nonnegative)
-                except ModelError as exc:
-                    raise ModelError(exc.message, file=fname, where=pwhere) from None
-                tables[tkey] = tab
-                pv[pname] = ParamValue(None, table=tkey)
-                continue
-            if isinstance(val, dict):
-                tkey = f"{cname}.{pname}"
-                names, axis_units = _table_arguments(val, spec, pname, mparams_raw, symbols, symbol_units,
-                                                     model_param_unit, where, pwhere)
-                from .tables import check_values, from_spec
-
-                tab = from_spec({k: v for k, v in val.items() if k != "of"}, name=tkey, axis_units=axis_units,
-                                unit=spec.unit, base_dir=Path(fname).parent, file=fname, where=pwhere)
-                try:
-                    check_values(tab.values, "y", lambda m: ModelError(m, file=fname, where=pwhere))
-                    tab.check_bounds(positive=spec.positive, nonnegative=spec.nonnegative)
-                except ModelError as exc:
-                    raise ModelError(exc.message, file=fname, where=pwhere) from None
-                tables[tkey] = tab
+                names = None
+                if spec.table is not None:
+                    axis_units = tuple(spec.table)
+                else:
+                    names, axis_units = _table_arguments(val, spec, pname, mparams_raw, symbols, symbol_units,
+                                                         model_param_unit, where, pwhere)
+                tables[tkey] = _load_table({k: v for k, v in val.items() if k != "of" or spec.table is not None},
+                                           tkey, axis_units, spec, fname, pwhere)
                 pv[pname] = ParamValue(None, table=tkey, of=names)
                 continue
             if spec.expression:

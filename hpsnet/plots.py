@@ -26,6 +26,33 @@ def save(fig, path: str, *, tight: bool = True) -> None:
     atomic_write(path, buf.getvalue())
 
 
+def det_map(T, rect, roots, *, grid=(160, 400), title="", figsize=(6, 8)):
+    """The figure of ``log10 |det T(λ)|`` over ``rect = (re0, re1, im0, im1)`` with the ``roots``
+    marked (``hpsnet roots --map``, the HTML report).  ``T``: λ array -> stack of matrices."""
+    import numpy as np
+
+    plt = pyplot()
+    re0, re1, im0, im1 = rect
+    X, Y = np.meshgrid(np.linspace(re0, re1, grid[0]), np.linspace(im0, im1, grid[1]))
+    s = (X + 1j * Y).ravel()
+    out = np.empty(s.size)
+    for k in range(0, s.size, 4000):
+        _, ld = np.linalg.slogdet(T(s[k:k + 4000]))
+        out[k:k + 4000] = ld / np.log(10)
+    fig, ax = plt.subplots(figsize=figsize)
+    m = ax.pcolormesh(X, Y, out.reshape(X.shape), shading="auto", cmap="viridis")
+    fig.colorbar(m, ax=ax, label="log10 |det T| (scaled)")
+    r = np.asarray(roots)
+    if r.size:
+        ax.plot(r.real, r.imag, "r+", ms=10, mew=1.5, label=f"{len(r)} certified roots")
+        ax.legend(loc="upper left", fontsize=8)
+    ax.set_xlabel("Re λ [1/s]")
+    ax.set_ylabel("Im λ [rad/s]")
+    ax.set_title(title, fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
 def mode_shapes(modes, path: str, title: str = "") -> None:
     """One panel per mode: the unit-max mode shape as vertical lines on the DOFs (thesis Figs 4.1–4.11)."""
     plt = pyplot()
