@@ -431,3 +431,43 @@ def test_extends_reads_the_table_file_next_to_the_base(testlib, write_model, run
     (sub / "heavy.toml").write_text('[model]\nextends = "../m.toml"\n[components.mass]\nm = "8 kg"\n')
     f = run_cli.json("modal", sub / "heavy.toml", "--json")["modes"][0]["frequency_hz"]
     assert f == pytest.approx(math.sqrt(1000 / 8) / (2 * math.pi), rel=1e-12)
+
+
+# ------------------------------------------------------------------------------ properties
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@st.composite
+def _positive_table(draw):
+    """A 1-D table of a positive ratio: 3-9 strictly increasing knots (gaps of 1-20 mm) around 0."""
+    n = draw(st.integers(3, 9))
+    gaps = draw(st.lists(st.floats(1e-3, 2e-2), min_size=n - 1, max_size=n - 1))
+    x = np.concatenate([[0.0], np.cumsum(gaps)])
+    x = x - x[draw(st.integers(0, n - 1))]              # 0 at a knot or inside
+    y = np.array(draw(st.lists(st.floats(1e-3, 1e-2), min_size=n, max_size=n)))
+    return x, y, draw(st.sampled_from(["linear", "pchip", "akima", "makima", "cubic"]))
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(_positive_table(), st.floats(-1.5, 1.5))
+def test_every_table_integral_inverts_and_differentiates(spec, s):
+    """For any positive 1-D table: G(x) = ∫_0^x dξ/N is inverted by H (G(H(φ)) = φ, H(G(x)) = x), G' = 1/N
+    against a central difference, and the value at every knot is the given value -- the identities the
+    variable-ratio gear's exact constraint rests on.  (A cubic spline may dip below zero between knots:
+    such a table is skipped, as the loader refuses it for the integral.)"""
+    x, y, method = spec
+    t = Table("t", [x], y, interpolation=method)
+    xs = np.linspace(x[0], x[-1], 41)
+    if np.min(t.ev(xs)) <= 0:
+        return
+    assert np.max(np.abs(t.ev(x) - y)) <= 1e-12 * np.max(y)
+    xq = x[0] + (x[-1] - x[0]) * (s + 1.5) / 3.0      # a point of the table's range
+    g = t.recip_integral(xq)
+    assert t.recip_integral_inverse(g) == pytest.approx(xq, abs=1e-12 * (x[-1] - x[0]))
+    phi = g * 0.7
+    assert t.recip_integral(t.recip_integral_inverse(phi)) == pytest.approx(phi, abs=1e-9 * max(1.0, abs(phi)))
+    h = 1e-7 * (x[-1] - x[0])
+    if x[0] + h < xq < x[-1] - h and not np.any(np.abs(x - xq) < 2 * h):   # away from knots (pchip/linear kinks)
+        fd = (t.recip_integral(xq + h) - t.recip_integral(xq - h)) / (2 * h)
+        assert fd == pytest.approx(1.0 / t.ev(xq), rel=1e-6)
