@@ -35,10 +35,16 @@ class Target:
 def read_targets(path: str, dofs: list[str]) -> list[Target]:
     """Targets file (JSON): a list of frequencies, or {"modes": [{"frequency_hz" | "f": .., "dominant": name or [names], "weight": ..}]},
     or {"frequencies_hz": [...]}.  0 Hz (rigid) entries are ignored."""
+    from .files import read_bytes
+
     try:
-        data = json.loads(Path(path).read_text())
+        data = json.loads(read_bytes(path).decode("utf-8"))
     except FileNotFoundError:
         raise ModelError("no such targets file", file=path) from None
+    except OSError as exc:
+        raise ModelError(f"cannot read: {exc.strerror or exc}", file=path) from None
+    except UnicodeDecodeError:
+        raise ModelError("not a UTF-8 text file", file=path) from None
     except json.JSONDecodeError as exc:
         raise ModelError(f"malformed JSON: {exc}", file=path) from None
     items = data

@@ -656,6 +656,7 @@ def _table_file_texts(components, base_dir: Path) -> list[str]:
     """The contents of the CSV files the component tables name (relative to ``base_dir``), for
     the model's digest: editing a table file re-derives.  A file that cannot be read contributes
     a marker (loading reports it)."""
+    from .files import read_bytes
     from .tables import table_files
 
     out = []
@@ -667,7 +668,7 @@ def _table_file_texts(components, base_dir: Path) -> list[str]:
         for pname, val in table.items():
             for rel in table_files(val):
                 try:
-                    data = (base_dir / rel).read_bytes()
+                    data = read_bytes(base_dir / rel)
                     out.append(f"table {cname}.{pname} {rel}\0" + hashlib.sha256(data).hexdigest())
                 except OSError:
                     out.append(f"table {cname}.{pname} {rel}\0unreadable")

@@ -15,12 +15,14 @@ from .errors import ModelError
 
 
 def read_text(path: Path) -> str:
+    from .files import read_bytes
+
     try:
-        data = path.read_bytes()
+        data = read_bytes(path)
     except FileNotFoundError:
         raise ModelError("no such model file", file=str(path)) from None
     except OSError as exc:
-        raise ModelError(f"cannot read: {exc.strerror}", file=str(path)) from None
+        raise ModelError(f"cannot read: {exc.strerror or exc}", file=str(path)) from None
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError:

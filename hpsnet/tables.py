@@ -689,14 +689,16 @@ def _read_csv(path: Path, shown: str, ndim: int, error):
     """(axes, values) of a CSV table: 1-D two columns x, y (an optional header row of labels);
     2-D the first row the x2 axis after a label cell, the first column the x axis.  ``#`` lines
     are comments."""
+    from .files import read_bytes
+
     try:
-        text = path.read_bytes().decode("utf-8-sig")
+        text = read_bytes(path).decode("utf-8-sig")
     except FileNotFoundError:
         raise error(f"table file {shown!r} does not exist") from None
     except IsADirectoryError:
         raise error(f"table file {shown!r} is a directory") from None
     except OSError as exc:
-        raise error(f"cannot read table file {shown!r}: {exc.strerror}") from None
+        raise error(f"cannot read table file {shown!r}: {exc.strerror or exc}") from None
     except UnicodeDecodeError:
         raise error(f"table file {shown!r} is not UTF-8 text") from None
     rows = []

@@ -286,3 +286,30 @@ def test_library_that_cannot_be_used(write_model, capsys, lib, words):
     ModuleNotFoundError traceback)."""
     p = write_model(f'[model]\nname = "m"\nlibraries = ["{lib}"]\n' + GOOD)
     run_bad(capsys, p, "[model] libraries", *words)
+
+
+@pytest.mark.parametrize("where", ["model", "extends", "table", "big"])
+def test_files_that_are_not_read(write_model, capsys, tmp_path, where):
+    """A device (/dev/zero: reading it never ends), or a file over 16 MiB, named as the model file, its
+    ``extends`` or a table file: a one-line error at once (reading /dev/zero exhausted the memory)."""
+    big = tmp_path / "big.csv"
+    with open(big, "wb") as fh:
+        fh.truncate(17 * 1024 * 1024)
+    if where == "model":
+        assert main(["check", "/dev/zero"]) == 2
+        err = capsys.readouterr().err
+        assert "not a regular file" in err and "Traceback" not in err
+        return
+    if where == "extends":
+        p = write_model('[model]\nname = "m"\nextends = "/dev/zero"\n')
+        assert main(["check", str(p)]) == 2
+        err = capsys.readouterr().err
+        assert "extends = '/dev/zero'" in err and "not a regular file" in err and "Traceback" not in err
+        return
+    src = "/dev/zero" if where == "table" else str(big)
+    text = GOOD.replace('[components.rod]\ntype = "translational.Spring"\nk = "1e5 N/m"',
+                        '[components.rod]\ntype = "translational.Spring"\nk = "1e5 N/m"\n'
+                        f'd = {{ of = "J_W", x_unit = "kg*m^2", file = "{src}" }}')
+    assert text != GOOD
+    p = write_model(text)
+    run_bad(capsys, p, "rod", "not a regular file" if where == "table" else "larger than 16 MiB")

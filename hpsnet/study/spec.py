@@ -209,12 +209,14 @@ def load_study(path) -> Study:
     """Read and check a study file (see :mod:`hpsnet.study`)."""
     path = Path(path)
     file = str(path)
+    from ..files import read_bytes
+
     try:
-        data = path.read_bytes()
+        data = read_bytes(path)
     except FileNotFoundError:
         raise ModelError("no such study file", file=file) from None
     except OSError as exc:
-        raise ModelError(f"cannot read: {exc.strerror}", file=file) from None
+        raise ModelError(f"cannot read: {exc.strerror or exc}", file=file) from None
     try:
         raw = tomllib.loads(data.decode("utf-8"))
     except UnicodeDecodeError:
