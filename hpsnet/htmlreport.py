@@ -319,7 +319,45 @@ def summary_section(model, mech, prov) -> Section:
             comment = (comment + " -- " if comment else "") + " ".join(info["note"])
         rows.append([s, info.get("text", "(default)"), float(model.symbols[s]), model.symbol_units.get(s, ""), comment])
     sec.add(table_html(["parameter", "as written", "value", "unit", "provenance"], rows, cls="params"))
+    if model.tables:
+        sec.add(tables_html(model.tables))
     return sec
+
+
+def tables_html(tables) -> str:
+    """The model's lookup tables: axes (points, range, SI unit), values, interpolation and
+    extrapolation, and a plot of each 1-D table (a 2-D table as one curve per x2 knot)."""
+    from .plots import pyplot
+
+    rows = []
+    for key, tab in tables.items():
+        axes = "; ".join(f"{len(a)} points in [{a[0]:.6g}, {a[-1]:.6g}] {u}".rstrip()
+                         for a, u in zip(tab.axes, tab.axis_units))
+        vals = f"[{float(tab.values.min()):.6g}, {float(tab.values.max()):.6g}] {tab.unit}".rstrip()
+        rows.append([key, f"{tab.ndim}-D", axes, vals, f"{tab.interpolation} / {tab.extrapolation}"])
+    out = ["<h3>Lookup tables</h3>",
+           table_html(["parameter", "kind", "axes (SI)", "values (SI)", "interpolation / extrapolation"], rows)]
+    plt = pyplot()
+    n = len(tables)
+    fig, axs = plt.subplots(1, n, figsize=(4.2 * n, 3.0), squeeze=False)
+    for ax, (key, tab) in zip(axs[0], tables.items()):
+        x = tab.axes[0]
+        xs = np.linspace(x[0], x[-1], 200)
+        if tab.ndim == 1:
+            ax.plot(xs, tab.ev(xs))
+            ax.plot(x, tab.values, "o", ms=3)
+        else:
+            for x2 in tab.axes[1][:: max(1, len(tab.axes[1]) // 6)]:
+                ax.plot(xs, tab.ev2(xs, np.full_like(xs, x2), 0, 0), lw=1, label=f"{x2:.4g}")
+            ax.legend(fontsize=6, title=tab.axis_units[1] or None, title_fontsize=6)
+        ax.set_title(key, fontsize=8)
+        ax.set_xlabel(tab.axis_units[0] or "x", fontsize=8)
+        ax.set_ylabel(tab.unit, fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    out.append(img_html(_fig_png(fig), "the lookup tables"))
+    return "".join(out)
 
 
 def modal_section(mech, progress=None):
@@ -459,30 +497,14 @@ def default_frf_output(model, mech) -> str | None:
     return hyd[0] if hyd else None
 
 
-def frf_available() -> bool:
-    import importlib.util
-
-    return importlib.util.find_spec(__package__ + ".frf") is not None
-
-
 def parse_freq(spec: str, *, where="--frf-freq") -> np.ndarray:
-    """``LO:HI:N`` (log-spaced) or ``lin:LO:HI:N`` -> frequencies [Hz], as ``hpsnet frf --freq`` reads them
-    (:func:`hpsnet.frf.parse_freq`; without that module: the log-spaced form only)."""
-    if frf_available():
-        from .frf import parse_freq as frf_parse
+    """``LO:HI:N`` (log-spaced) or ``lin:LO:HI:N`` -> frequencies [Hz], as ``hpsnet frf --freq`` reads them."""
+    from .frf import parse_freq as frf_parse
 
-        try:
-            return frf_parse(spec)
-        except ModelError as exc:
-            raise ModelError(exc.message, where=where) from None
     try:
-        lo, hi, n = spec.split(":")
-        lo, hi, n = float(lo), float(hi), int(n)
-    except ValueError:
-        raise ModelError(f"{spec!r}: use LO:HI:N (Hz, N an integer), e.g. 1:500:300", where=where) from None
-    if not (0 < lo < hi and math.isfinite(hi)) or n < 2:
-        raise ModelError(f"{spec!r}: need 0 < LO < HI and N >= 2", where=where)
-    return np.geomspace(lo, hi, n)
+        return frf_parse(spec)
+    except ModelError as exc:
+        raise ModelError(exc.message, where=where) from None
 
 
 def frf_section(model, mech, *, frf_input=None, frf_output=None, freq_hz=None, roots=None, modes=None,
@@ -495,15 +517,8 @@ def frf_section(model, mech, *, frf_input=None, frf_output=None, freq_hz=None, r
                                                "SOURCE.PARAM)" if inp is None else "no signal, DOF or node to observe "
                                                "(give --frf-output SIGNAL)") + ".")
         return sec
-    if not frf_available():
-        sec.skip("No frequency response: this hpsnet has no FRF module (hpsnet.frf) yet.")
-        return sec
-    from . import frf as frf_module
+    from .frf import frf as fn
 
-    fn = getattr(frf_module, "frf", None)
-    if fn is None:
-        sec.skip("No frequency response: hpsnet.frf has no frf() yet.")
-        return sec
     if progress:
         progress(f"report: frequency response {inp} -> {out} ({len(freq_hz)} frequencies)")
     try:

@@ -1,7 +1,8 @@
 """Fuzzing mutated model files through the CLI (issue 9): whatever the file holds, every command
 exits 0 or 2 -- never an uncaught exception or a traceback -- and nothing is written outside ``--out``.
 
-A case is a small valid model (a mechanical, a hydraulic and a mixed seed; the slow test adds
+A case is a small valid model (a mechanical, a hydraulic, a mixed seed and one with lookup tables --
+a variable-ratio gear, a table of a model parameter, a source's table of t; the slow test adds
 models/hps_hydraulic_demo.toml) mutated 1-3 times: keys deleted or renamed, values replaced by
 wrong types, random text and unicode, non-finite and huge numbers, tables nested in random places,
 connections duplicated, or the TOML text itself damaged.  ``check``, ``modal``, ``roots`` (a small
@@ -123,6 +124,61 @@ ports = ["pipe.b", "restrictor.a"]
 
 [[connections]]
 ports = ["restrictor.b", "tank.port"]
+
+[scenarios.run]
+t_end = 0.01
+sample_rate = 200
+""",
+    "table": """
+[model]
+name = "fuzz_table"
+description = "a variable-ratio gear (1-D table), a damper of a model parameter (table of), a torque of t (table)"
+
+[parameters]
+speed = "50 km/h"
+
+[components.pin]
+type = "rotational.Inertia"
+J = "1e-4 kg*m^2"
+
+[components.shaft]
+type = "rotational.Spring"
+k = "100 N*m/rad"
+
+[components.g]
+type = "rotational.Fixed"
+
+[components.gear]
+type = "transformers.VariableRackPinion"
+ratio = { x = [-0.06, 0.0, 0.06], y = [0.008, 0.006, 0.008], x_unit = "m", unit = "m/rad", interpolation = "pchip", extrapolation = "hold" }
+
+[components.rack]
+type = "translational.Mass"
+m = "2 kg"
+
+[components.rod]
+type = "translational.Spring"
+k = "1e4 N/m"
+d = { of = "speed", x = [0, 100], y = [5, 50], x_unit = "km/h", unit = "N*s/m" }
+
+[components.tg]
+type = "translational.Fixed"
+
+[components.drv]
+type = "rotational.TorqueSource"
+tau = { x = [0, 0.005, 0.01], y = [0, 1, 1] }
+
+[[connections]]
+ports = ["g.flange", "shaft.a"]
+
+[[connections]]
+ports = ["shaft.b", "pin.flange", "gear.pinion", "drv.flange"]
+
+[[connections]]
+ports = ["gear.rack", "rack.flange", "rod.a"]
+
+[[connections]]
+ports = ["rod.b", "tg.flange"]
 
 [scenarios.run]
 t_end = 0.01

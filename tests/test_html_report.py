@@ -150,16 +150,6 @@ class _Refs(HTMLParser):
                 self.refs.append(v or "")
 
 
-def _frf_ready() -> bool:
-    from hpsnet import htmlreport
-
-    if not htmlreport.frf_available():
-        return False
-    from hpsnet import frf
-
-    return hasattr(frf, "frf")
-
-
 @pytest.fixture(scope="module")
 def small_report(tmp_path_factory, cache_dir):
     """(model path, html path, JSON of the command) of the small model's report with its scenario."""
@@ -186,14 +176,14 @@ def test_sections_and_statuses(small_report):
     status = {s["key"]: s["status"] for s in res["sections"]}
     assert list(status) == ["summary", "modal", "roots", "time", "frf"]
     assert all(status[k] == "ok" for k in ("summary", "modal", "roots", "time")), res
-    assert status["frf"] == ("ok" if _frf_ready() else "skipped"), res
+    assert status["frf"] == "ok", res
     text = out.read_text()
     assert res["bytes"] == len(text.encode("utf-8"))
     for title in ("Model summary", "Modal analysis", "Certified roots", "Time-domain scenarios", "Frequency response"):
         assert f"{title}" in text
     # plots embedded: the mode shapes, the |det| map, the scenario, and the FRF when hpsnet.frf exists
     n_img = len(re.findall(r"<img ", text))
-    assert n_img == 3 + (1 if _frf_ready() else 0)
+    assert n_img == 4
 
 
 def test_self_contained_and_escaped(small_report):
@@ -266,8 +256,6 @@ def test_mechanical_model_skips_roots(tmp_path, run_cli, write_model):
 def test_frf_of_mass_spring_damper_against_closed_form(tmp_path, run_cli, write_model):
     """The report's FRF of the oscillator, push.F -> mass (the defaults: the first source, the first DOF):
     its printed peak against H = 1/(k - m w^2 + j d w) at the printed frequency."""
-    if not _frf_ready():
-        pytest.skip("hpsnet.frf is not there yet")
     model = write_model(MECHANICAL)
     out = tmp_path / "mech.html"
     res = run_cli.json("report", model, "--out", out, "--json", "--quiet", "--frf-freq", "1:100:401")
@@ -280,6 +268,44 @@ def test_frf_of_mass_spring_damper_against_closed_form(tmp_path, run_cli, write_
     assert mag == pytest.approx(1 / abs(K - M * w * w + 1j * D * w), rel=1e-4)
     f_n = math.sqrt(K / M) / (2 * math.pi)
     assert abs(f - f_n) / f_n < 100 ** (1 / 400) - 1 + 1e-3        # the grid point next to the resonance
+
+
+TABLE_MODEL = """
+[model]
+name = "tab"
+[components.pin]
+type = "rotational.Inertia"
+J = "1e-4 kg*m^2"
+[components.shaft]
+type = "rotational.Spring"
+k = "100 N*m/rad"
+[components.g]
+type = "rotational.Fixed"
+[components.gear]
+type = "transformers.VariableRackPinion"
+ratio = { x = [-0.06, 0.0, 0.06], y = [0.008, 0.006, 0.008], interpolation = "pchip" }
+[components.rack]
+type = "translational.Mass"
+m = "2 kg"
+[[connections]]
+ports = ["g.flange", "shaft.a"]
+[[connections]]
+ports = ["shaft.b", "pin.flange", "gear.pinion"]
+[[connections]]
+ports = ["gear.rack", "rack.flange"]
+"""
+
+
+def test_lookup_tables_listed_and_drawn(tmp_path, run_cli, write_model):
+    """A model with a lookup table: the summary lists it (points, range, interpolation) and draws it."""
+    model = write_model(TABLE_MODEL)
+    out = tmp_path / "tab.html"
+    run_cli.json("report", model, "--out", out, "--json", "--quiet")
+    text = out.read_text()
+    assert "<h3>Lookup tables</h3>" in text and "gear.ratio" in text
+    assert "3 points in [-0.06, 0.06] m" in text and "pchip / hold" in text
+    tables = text[text.index("<h3>Lookup tables</h3>"):]
+    assert "data:image/png;base64," in tables[: tables.index("</figure>")]
 
 
 def test_bad_input(tmp_path, run_cli, write_model):
@@ -364,7 +390,7 @@ def test_small_report_in_browser(small_report, tmp_path):
     shot = tmp_path / "small.png"
     res = load_in_browser(out, shot)
     assert res["title"] == "hpsnet report: small <coupled> & $test$"      # the escaped title reads as written
-    _check_page(res, shot, 3 + (1 if _frf_ready() else 0))
+    _check_page(res, shot, 4)
 
 
 def test_hps_typical_report_in_browser(hps_typical, tmp_path, run_cli):
@@ -377,4 +403,4 @@ def test_hps_typical_report_in_browser(hps_typical, tmp_path, run_cli):
     assert text.count("<tr><td class=\"num\">") >= 12 + 14              # 12 modes, 14 roots in the default rectangle
     shot = tmp_path / "hps_typical.png"
     page = load_in_browser(out, shot)
-    _check_page(page, shot, 2 + (1 if _frf_ready() else 0))
+    _check_page(page, shot, 3)
