@@ -262,12 +262,13 @@ def cmd_components(args) -> int:
     for name in library.available():
         cls = library.resolve(name)
         ports = ", ".join(f"{p}({k.name})" for p, k in cls.ports.items())
-        pars = ", ".join(f"{p}[{s.unit}]" + ("" if s.default is None else "=" + str(s.default)) for p, s in cls.parameters.items())
+        pars = ", ".join(f"{p}[{s.unit}]" + (f"(table of {', '.join(u or '1' for u in s.table)})" if s.table else "")
+                         + ("" if s.default is None else "=" + str(s.default)) for p, s in cls.parameters.items())
         rows.append([name, ports, pars])
     if args.json:
         dump_json([{"type": r[0], "ports": r[1], "parameters": r[2]} for r in rows])
     else:
-        print(table(["type", "ports", "parameters [unit]=default"], rows))
+        print(table(["type", "ports", "parameters [unit](table of axis units)=default"], rows))
     return 0
 
 
