@@ -27,8 +27,9 @@ def save(fig, path: str, *, tight: bool = True) -> None:
 
 
 def det_map(T, rect, roots, *, grid=(160, 400), title="", figsize=(6, 8)):
-    """The figure of ``log10 |det T(λ)|`` over ``rect = (re0, re1, im0, im1)`` with the ``roots``
-    marked (``hpsnet roots --map``, the HTML report).  ``T``: λ array -> stack of matrices."""
+    """The figure of ``log10 |det T(λ)|`` over ``rect = (re0, re1, im0, im1)``, each row relative to its
+    median, with the ``roots`` marked (``hpsnet roots --map``, the HTML report).  ``T``: λ array ->
+    stack of matrices."""
     import numpy as np
 
     plt = pyplot()
@@ -39,9 +40,13 @@ def det_map(T, rect, roots, *, grid=(160, 400), title="", figsize=(6, 8)):
     for k in range(0, s.size, 4000):
         _, ld = np.linalg.slogdet(T(s[k:k + 4000]))
         out[k:k + 4000] = ld / np.log(10)
+    Z = out.reshape(X.shape)
+    # |det T| grows by tens of decades along Im λ (the network's polynomial degree), which hides the
+    # roots' dips: each row (one Im λ) is shown relative to its median, so a root is a local minimum
+    Z = Z - np.median(Z, axis=1, keepdims=True)
     fig, ax = plt.subplots(figsize=figsize)
-    m = ax.pcolormesh(X, Y, out.reshape(X.shape), shading="auto", cmap="viridis")
-    fig.colorbar(m, ax=ax, label="log10 |det T| (scaled)")
+    m = ax.pcolormesh(X, Y, Z, shading="auto", cmap="viridis", vmin=max(float(Z.min()), -6.0), vmax=min(float(Z.max()), 3.0))
+    fig.colorbar(m, ax=ax, label="log10 |det T|, relative to the median at the same Im λ")
     r = np.asarray(roots)
     if r.size:
         ax.plot(r.real, r.imag, "r+", ms=10, mew=1.5, label=f"{len(r)} certified roots")
