@@ -19,14 +19,69 @@ result.
 
 On KeyboardInterrupt (Ctrl-C, or SIGTERM turned into it by :mod:`hpsnet.study.run`) the workers are
 stopped -- the pool's processes terminated, the dask futures cancelled -- and the interrupt goes on.
+While the local pool's loop waits, the interrupt is raised by the loop itself, not by the signal
+handler (:class:`Interrupts`: a handler's exception inside ``concurrent.futures`` can leave a lock held).
 """
 from __future__ import annotations
 
 import logging
 import os
 import uuid
+import threading
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+
+
+class Interrupts:
+    """Ctrl-C and SIGTERM during a study, as the signal handlers of :mod:`hpsnet.study.run` see them.
+
+    A KeyboardInterrupt raised by a signal handler lands at an arbitrary bytecode: inside
+    ``concurrent.futures.wait`` it can land after a future's condition lock is taken and before the
+    ``with`` block that releases it is entered, and that lock then stays held -- the pool's manager
+    thread blocks on it and the interpreter's exit hangs (seen in the SIGTERM test).  So while the
+    local pool's loop waits (:func:`deferred`), the handlers only record the signal, and the loop
+    raises the interrupt itself between waits; elsewhere they raise at once.
+    """
+
+    def __init__(self):
+        self.pending: str | None = None
+        self.defer = False
+
+    def signal(self, name: str) -> None:
+        """What the handlers call (main thread): raise now, or record for the loop."""
+        if self.defer:
+            self.pending = name
+            return
+        raise KeyboardInterrupt(name)
+
+    def check(self) -> None:
+        """Raise the recorded interrupt (from the loop, outside any lock)."""
+        name, self.pending = self.pending, None
+        if name is not None:
+            raise KeyboardInterrupt(name)
+
+
+INTERRUPTS = Interrupts()
+
+#: how often the local pool's loop looks for a recorded interrupt [s]
+POLL_S = 0.2
+
+
+def _wait_first(remaining):
+    """``wait(remaining, FIRST_COMPLETED)`` with the signals deferred (:class:`Interrupts`)."""
+    if threading.current_thread() is not threading.main_thread():
+        return wait(remaining, return_when=FIRST_COMPLETED)
+    INTERRUPTS.defer = True
+    try:
+        while True:
+            done, rest = wait(remaining, timeout=POLL_S, return_when=FIRST_COMPLETED)
+            INTERRUPTS.defer = False
+            INTERRUPTS.check()
+            if done:
+                return done, rest
+            INTERRUPTS.defer = True
+    finally:
+        INTERRUPTS.defer = False
 
 from ..errors import ModelError
 from .worker import init_local, run_chunk
@@ -91,7 +146,7 @@ def run_local(tasks, workers: int, digest: str, blob: bytes, on_result, *, n_col
             remaining = set(futs)
             broken = False
             while remaining and not broken:
-                done, remaining = wait(remaining, return_when=FIRST_COMPLETED)
+                done, remaining = _wait_first(remaining)
                 for f in done:
                     try:
                         res = f.result()

@@ -98,20 +98,26 @@ def prepare(path) -> Prepared:
 
 
 class _Terminate:
-    """SIGTERM -> KeyboardInterrupt in the main thread for the duration (so it is handled like Ctrl-C)."""
+    """Ctrl-C and SIGTERM -> KeyboardInterrupt in the main thread for the duration, through
+    :data:`hpsnet.study.execute.INTERRUPTS` (raised at once, or by the local pool's loop between
+    waits, where raising inside concurrent.futures could leave a lock held)."""
 
     def __enter__(self):
+        from .execute import INTERRUPTS
+
         self.old = None
         if threading.current_thread() is threading.main_thread():
             def handler(signum, frame):
-                raise KeyboardInterrupt("SIGTERM")
+                INTERRUPTS.signal("SIGTERM" if signum == signal.SIGTERM else "SIGINT")
 
-            self.old = signal.signal(signal.SIGTERM, handler)
+            INTERRUPTS.pending = None
+            self.old = (signal.signal(signal.SIGTERM, handler), signal.signal(signal.SIGINT, handler))
         return self
 
     def __exit__(self, *exc):
         if self.old is not None:
-            signal.signal(signal.SIGTERM, self.old)
+            signal.signal(signal.SIGTERM, self.old[0])
+            signal.signal(signal.SIGINT, self.old[1])
         return False
 
 
