@@ -23,6 +23,8 @@ symbol of every derivation.
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from dataclasses import dataclass, field
 
@@ -353,27 +355,10 @@ def _output_row(mi, output, cn, col, sub, sc_signals):
     return c0, c1
 
 
-def _network_frf(m, input, output, f, *, scenario=None, operating=None, use_cache=True) -> FRFResult:
-    from .characteristic import default_inputs
-    from .inputs import resolve
-    from .timedomain.compile import scenario_model
-    from .timedomain.scenario import read_scenario
-
-    sc = read_scenario(m.raw, scenario, m.file, t_end=None if scenario else 1.0)
-    run = scenario_model(m, sc)
-    mi = input_model(run, [input])
+def _io_vectors(m, mi, input, output, cn, signals):
+    """(F, c0, c1): the input's forcing column ``∂(rows)/∂u`` and the output's row ``c0 + s·c1`` over the
+    network's unknowns, at the operating point (numbers)."""
     check_inputs_enter(mi, [input])
-    given = {**default_inputs(run), **resolve(run, operating or {}, origin="--operating")}
-    if any(not mi.node_kind[n].mechanical for n in mi.nodes):
-        cn = _frf_network(mi, [input], use_cache)
-        cn._model = mi
-        cn.file = m.file
-        cn.values = np.array([mi.symbols[n] for n in cn.names], float)
-        cn.inputs = {k: v for k, v in given.items() if v is not None}
-        cn.set_operating_point()
-        cn.equilibrate()
-    else:
-        cn = _MechanicalNetwork(mi, use_cache)
     Fexpr, col = _forcing(mi, input, cn)
     sub, _prob = _op_subs(mi, col, cn)
     label = {r: i for i, r in enumerate(cn.rows)}
@@ -385,7 +370,37 @@ def _network_frf(m, input, output, f, *, scenario=None, operating=None, use_cach
     if not np.any(Fv):
         raise ModelError(f"input {input!r} does not enter the small-signal equations at the operating point "
                          "(choose a source's value: a force, torque or flow)", file=m.file, where="--input")
-    c0, c1 = _output_row(mi, output, cn, col, sub, sc.signals)
+    c0, c1 = _output_row(mi, output, cn, col, sub, signals)
+    return Fv, c0, c1
+
+
+def _network_frf(m, input, output, f, *, scenario=None, operating=None, use_cache=True) -> FRFResult:
+    from .characteristic import default_inputs
+    from .inputs import resolve
+    from .timedomain.compile import scenario_model
+    from .timedomain.scenario import read_scenario
+
+    sc = read_scenario(m.raw, scenario, m.file, t_end=None if scenario else 1.0)
+    run = scenario_model(m, sc)
+    mi = input_model(run, [input])
+    given = {**default_inputs(run), **resolve(run, operating or {}, origin="--operating")}
+    if any(not mi.node_kind[n].mechanical for n in mi.nodes):
+        cn = _frf_network(mi, [input], use_cache)
+        cn._model = mi
+        cn.file = m.file
+        cn.values = np.array([mi.symbols[n] for n in cn.names], float)
+        cn.inputs = {k: v for k, v in given.items() if v is not None}
+        cn.set_operating_point()
+        cn.equilibrate()
+    else:
+        cn = _MechanicalNetwork(mi, use_cache)
+    # the forcing column and the output row at this operating point: symbolic work, cached (a warm run
+    # neither flattens the model nor imports sympy), keyed on the input model's digest and what else
+    # they depend on (the output, the operating inputs, the scenario's signals)
+    spec = json.dumps({"input": input, "output": output, "signals": sc.signals,
+                       "inputs": {k: repr(float(v)) for k, v in sorted(cn.inputs.items())}}, sort_keys=True)
+    name = "frf-io-" + hashlib.sha256(spec.encode()).hexdigest()[:20]
+    Fv, c0, c1 = cache.cached(mi, name, lambda: _io_vectors(m, mi, input, output, cn, sc.signals), use_cache=use_cache)
     s = 2j * np.pi * f
     Ts = cn.T(s)                                   # equilibrated: R·T·C
     rhs = -(cn.row_scale * Fv) if cn.row_scale is not None else -Fv

@@ -126,6 +126,15 @@ def test_warm_roots_imports_neither_sympy_nor_pint(hps_typical):
     assert mods == {"sympy": False, "pint": False, "scipy.integrate": False}
 
 
+
+def test_warm_frf_imports_neither_sympy_nor_pint(hps_typical):
+    """The exact FRF's forcing column and output row are cached with the model: a warm ``frf``
+    neither flattens the model nor imports sympy (it re-derived them on every call)."""
+    args = ["frf", str(hps_typical), "--input", "pump.flow", "--output", "cylinder_pressure", "--freq", "200:270:8", "--json"]
+    mods = _modules_after(f"from hpsnet.cli import main; main({args!r})")
+    assert mods == {"sympy": False, "pint": False, "scipy.integrate": False}
+
+
 TINY = """
 [model]
 name = "tiny_rodas"
