@@ -203,6 +203,12 @@ TABLE_FUNCTIONS = (TableFn, TableFn2, TableRecipIntegral, TableRecipIntegralInve
 
 
 # =========================================================================== component side
+def _expr(a):
+    """A table's argument as a sympy expression: numbers and expressions only (``strict``: a string is
+    refused, never parsed -- component code passes potentials, not text from a model file)."""
+    return sp.sympify(a, strict=True)
+
+
 class TableHandle:
     """What ``self.<param>`` is for a table parameter while ``equations`` run: call it with sympy
     expressions (SI) -- ``self.ratio(x)``, ``self.area(twist, speed)``."""
@@ -216,7 +222,7 @@ class TableHandle:
     def __call__(self, *args):
         if len(args) != self.ndim:
             raise TypeError(f"table {self.name} takes {self.ndim} argument(s), got {len(args)}")
-        args = [sp.sympify(a) for a in args]
+        args = [_expr(a) for a in args]
         if self.ndim == 1:
             return TableFn(self.key, sp.S.Zero, args[0])
         return TableFn2(self.key, sp.S.Zero, sp.S.Zero, args[0], args[1])
@@ -241,12 +247,12 @@ class TableHandle:
     def integral(self, reciprocal: bool = True):
         """``G = self.ratio.integral(reciprocal=True)``; ``G(x)`` = ∫_0^x dξ / N(ξ), G' = 1/N."""
         self._recip(reciprocal, "the integral")
-        return lambda x: TableRecipIntegral(self.key, sp.sympify(x))
+        return lambda x: TableRecipIntegral(self.key, _expr(x))
 
     def inverse_integral(self, reciprocal: bool = True):
         """``H = self.ratio.inverse_integral(reciprocal=True)``; ``H(phi)`` = G⁻¹(phi), H' = N(H)."""
         self._recip(reciprocal, "the inverse integral")
-        return lambda phi: TableRecipIntegralInverse(self.key, sp.sympify(phi))
+        return lambda phi: TableRecipIntegralInverse(self.key, _expr(phi))
 
     def __repr__(self) -> str:
         return f"<table {self.name}>"
@@ -273,12 +279,12 @@ class ConstantHandle:
     def integral(self, reciprocal: bool = True):
         if not reciprocal:
             raise NotImplementedError("only the integral of the reciprocal (reciprocal=True) is implemented")
-        return lambda x: sp.sympify(x) / self.value
+        return lambda x: _expr(x) / self.value
 
     def inverse_integral(self, reciprocal: bool = True):
         if not reciprocal:
             raise NotImplementedError("only the integral of the reciprocal (reciprocal=True) is implemented")
-        return lambda phi: sp.sympify(phi) * self.value
+        return lambda phi: _expr(phi) * self.value
 
     def __repr__(self) -> str:
         return f"<constant table {self.name} = {self.value}>"
