@@ -268,7 +268,7 @@ def _op_subs(mi, col, cn):
         sub[v] = 0
         sub[a] = 0
         if mi.node_kind[n].mechanical:
-            sub[x] = float(sp.sympify(mech_op[x]).xreplace(inp)) if x in mech_op else 0.0
+            sub[x] = float(sp.sympify(mech_op[x], strict=True).xreplace(inp)) if x in mech_op else 0.0
         else:
             sub[x] = op.get(n, 0.0)
     for rec in list(col.time.values()) + list(col.freq.values()):
@@ -345,7 +345,7 @@ def _output_row(mi, output, cn, col, sub, sc_signals):
         raise ModelError(f"unknown output {output!r}{suggest(output, quantities + list(signals))}; outputs: DOFs (and "
                          f"DOF.v), node ids, component.port, component variables, signals ({', '.join(signals) or 'none'})"
                          f"{'; e.g. ' + ', '.join(names[:6]) if names else ''}", file=mi.file, where="--output")
-    e = sp.sympify(ns[output])
+    e = sp.sympify(ns[output], strict=True)
     zero = {s: 0 for s in list(X.values()) + list(V.values())}
     c0 = np.array([complex(sp.diff(e, X[n]).xreplace(zero).xreplace(sub)) for n in unknowns])
     c1 = np.array([complex(sp.diff(e, V[n]).xreplace(zero).xreplace(sub)) for n in unknowns])
