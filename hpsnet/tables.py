@@ -454,13 +454,32 @@ class Table:
         t, w = np.polynomial.legendre.leggauss(_GL_N)
         prep["gl"] = ((t + 1) / 2, w / 2)
         prep["gl_l"] = (((t + 1) / 2).tolist(), (w / 2).tolist())
-        seg = np.zeros(len(x))
+        # A sub-grid on which Gauss-Legendre is converged to round-off: 1/N of a cubic with a complex zero
+        # close to its cell (a dip towards 0 between knots) is far from a degree-39 polynomial over the whole
+        # cell, and an unconverged rule would make G' differ from 1/N -- the constraint's velocity from the
+        # derivative of its position.  Cells are halved until halving no longer changes the integral.
+        sx, sseg, sval = [float(x[0])], [], []
         for k in range(len(x) - 1):
-            seg[k + 1] = seg[k] + self._seg_int(prep, k, x[k], x[k + 1])
+            cell = self._seg_int(prep, k, float(x[k]), float(x[k + 1]))
+            stack = [(float(x[k]), float(x[k + 1]), cell, 0)]
+            while stack:
+                a, b, whole, depth = stack.pop()
+                m = 0.5 * (a + b)
+                left, right = self._seg_int(prep, k, a, m), self._seg_int(prep, k, m, b)
+                # converged when halving changes it by no more than round-off (~1e-15 of the cell's integral)
+                if depth >= 30 or abs(left + right - whole) <= 1e-14 * max(abs(left + right), abs(cell) * (b - a) / (x[k + 1] - x[k])):
+                    sx.append(b)
+                    sseg.append(k)
+                    sval.append(left + right)
+                else:
+                    stack.append((m, b, right, depth + 1))      # popped after the left half: ascending order
+                    stack.append((a, m, left, depth + 1))
+        G = np.concatenate([[0.0], np.cumsum(sval)])
+        prep["sx"], prep["sseg"], prep["nsub"] = sx, sseg, len(sseg)
         # shift so that G(0) = 0
-        prep["G"] = seg            # provisional (for _G_raw)
+        prep["G"] = G              # provisional (for _G_raw)
         g0 = self._G_raw(prep, 0.0)
-        prep["G"] = (seg - g0)
+        prep["G"] = G - g0
         prep["Gl"] = prep["G"].tolist()
         return prep
 
@@ -502,10 +521,8 @@ class Table:
             return float(G[k]) + d / a
         if x != x:
             return math.nan
-        i = bisect_right(prep["xl"], x) - 1
-        if i >= prep["nseg"]:
-            i = prep["nseg"] - 1
-        return float(G[i]) + self._seg_int(prep, i, prep["xl"][i], x)
+        j = min(bisect_right(prep["sx"], x) - 1, prep["nsub"] - 1)
+        return float(G[j]) + self._seg_int(prep, prep["sseg"][j], prep["sx"][j], x)
 
     def recip_integral(self, x):
         """G(x) = ∫_0^x dξ / N(ξ) (1-D; scalar or array)."""
@@ -542,20 +559,21 @@ class Table:
                 if abs(b * dg) > 1e-12:
                     return end + a * math.expm1(b * dg) / b
             return end + a * dg
-        # the segment: G monotone at the breakpoints
+        # the sub-interval of the quadrature grid: G monotone at its points
         if inc:
-            i = bisect_right(G, phi) - 1
+            j = bisect_right(G, phi) - 1
         else:
-            i = len(G) - 1 - bisect_right(G[::-1], phi)
-        i = min(max(i, 0), prep["nseg"] - 1)
-        a, b = xl[i], xl[i + 1]
-        ga = G[i]
+            j = len(G) - 1 - bisect_right(G[::-1], phi)
+        j = min(max(j, 0), prep["nsub"] - 1)
+        i = prep["sseg"][j]
+        a, b = prep["sx"][j], prep["sx"][j + 1]
+        ga = G[j]
         # Newton from the cubic Hermite guess of x(G) (end slopes dx/dG = N), kept inside [a, b]
-        gb = G[i + 1]
+        gb = G[j + 1]
         dg = gb - ga
         if dg != 0:
             s_ = (phi - ga) / dg
-            na, nb = self._poly1(prep, i, 0.0, 0), self._poly1(prep, i, b - a, 0)
+            na, nb = self._poly1(prep, i, a - xl[i], 0), self._poly1(prep, i, b - xl[i], 0)
             s2, s3 = s_ * s_, s_ * s_ * s_
             x = (a * (2 * s3 - 3 * s2 + 1) + b * (-2 * s3 + 3 * s2)
                  + dg * (na * (s3 - 2 * s2 + s_) + nb * (s3 - s2)))
@@ -564,7 +582,7 @@ class Table:
             x = (a + b) / 2
         for _ in range(60):
             r = ga + self._seg_int(prep, i, a, x) - phi
-            n = self._poly1(prep, i, x - a, 0)
+            n = self._poly1(prep, i, x - xl[i], 0)
             step = r * n
             xn_ = x - step
             if abs(step) <= 1e-8 * (b - a) and a <= xn_ <= b:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import pickle
+import re
 import sys
 import textwrap
 
@@ -434,7 +435,7 @@ def test_extends_reads_the_table_file_next_to_the_base(testlib, write_model, run
 
 
 # ------------------------------------------------------------------------------ properties
-from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import HealthCheck, example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 
@@ -451,17 +452,25 @@ def _positive_table(draw):
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(_positive_table(), st.floats(-1.5, 1.5))
+@example((np.array([0.0, 0.0156, 0.0352, 0.0547, 0.0619, 0.0768]),      # CI, 2026-12-16: makima dips below 0
+          np.array([0.0078, 0.0078, 0.0078, 0.0086, 0.001, 0.0041]), "makima"), 0.0)   # between 0.0547 and 0.0619
 def test_every_table_integral_inverts_and_differentiates(spec, s):
     """For any positive 1-D table: G(x) = ∫_0^x dξ/N is inverted by H (G(H(φ)) = φ, H(G(x)) = x), G' = 1/N
     against a central difference, and the value at every knot is the given value -- the identities the
-    variable-ratio gear's exact constraint rests on.  (A cubic spline may dip below zero between knots:
-    such a table is skipped, as the loader refuses it for the integral.)"""
+    variable-ratio gear's exact constraint rests on.  (A cubic or makima interpolant may dip below zero
+    between positive knots: the loader refuses such a table for the integral, and the test checks that the
+    refusal is true -- the interpolant really changes sign at the place the message names.)"""
     x, y, method = spec
     t = Table("t", [x], y, interpolation=method)
-    xs = np.linspace(x[0], x[-1], 41)
-    if np.min(t.ev(xs)) <= 0:
-        return
     assert np.max(np.abs(t.ev(x) - y)) <= 1e-12 * np.max(y)
+    try:
+        t.recip_integral(0.0)
+    except ModelError as e:
+        m = re.search(r"it is 0 near x = (\S+)$", str(e))
+        assert m, str(e)
+        z, d = float(m.group(1)), 1e-4 * (x[-1] - x[0])   # the message rounds z to 6 digits
+        assert min(t.ev(z - d), t.ev(z + d)) < 0 < max(t.ev(z - d), t.ev(z + d)) or abs(t.ev(z)) < 1e-9 * np.max(y)
+        return
     xq = x[0] + (x[-1] - x[0]) * (s + 1.5) / 3.0      # a point of the table's range
     g = t.recip_integral(xq)
     assert t.recip_integral_inverse(g) == pytest.approx(xq, abs=1e-12 * (x[-1] - x[0]))
