@@ -250,8 +250,9 @@ class FastODE:
     """
 
     def __init__(self, prob: "Problem"):
-        from scipy.linalg import lapack
+        from ..lapack import lapack as _lapack
 
+        lapack = _lapack()
         n = prob.n
         self.prob, self.n = prob, n
         rows, cols = prob._jrows, prob._jcols
