@@ -4,9 +4,12 @@
 
 The result has a column per DOF (angle/displacement under its name, velocity
 as ``NAME.v``), per hydraulic node pressure (node id), per reaction of a
-prescribed node and per derived signal (see :mod:`hpsnet.timedomain`).  On an
+prescribed node and per derived signal (see :mod:`hpsnet.timedomain`).  A CSV is
+written by a second process while the integration runs (:mod:`hpsnet.timedomain.stream`) and
+appears, complete, when the run ends; an npz is written at the end.  On an
 integration failure what was computed is written to ``PATH.partial.csv``
-(complete up to the time reached) and the command exits with 2.
+(complete up to the time reached) and the command exits with 2; on Ctrl-C or SIGTERM during the
+integration nothing is written and it exits with 130.
 """
 from __future__ import annotations
 
@@ -41,16 +44,34 @@ def cmd_simulate(args) -> int:
         check_panels(sc, ct.columns, file=args.file)
     prob = ct.problem()
     progress = say if sc.t_end > 0 else None
+    from .timedomain import stream
+
+    # a CSV is written by a second process while the run goes on (timedomain.stream); an npz at the end
+    sink = None
+    if args.out and not str(args.out).endswith(".npz") and stream.available():
+        try:
+            sink = stream.CSVStream(args.out, ct.columns, check_grid(ct, sc), option="--out")
+        except OSError:                     # no writer process (fork refused): written at the end
+            sink = None
     try:
-        res = integrate(prob, sc, progress=progress)
+        with stream.terminate_as_interrupt():
+            res = integrate(prob, sc, progress=progress, sink=sink)
     except IntegrationError as exc:
+        if sink is not None:
+            sink.abort()
         if exc.partial is not None and args.out:
             pp = partial_path(args.out)
             exc.partial.write(pp)
             exc.message += f" (partial results up to t = {exc.t_reached:.6g} s written to {pp})"
             exc.args = (exc._text(),)
         raise
-    if args.out:
+    except BaseException:
+        if sink is not None:
+            sink.abort()
+        raise
+    if sink is not None:
+        sink.close()
+    elif args.out:
         res.write(args.out)
     if args.plot:
         from .plots_time import plot_result

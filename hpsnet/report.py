@@ -146,37 +146,67 @@ def _umask() -> int:
     return mask
 
 
-def atomic_write(path: str, data: bytes | str, *, option: str | None = None) -> None:
-    """The one writer of every output file: either complete or absent (a temporary file in the
-    same directory, then ``os.replace``), with the mode a plain ``open`` would give (0o666 minus
-    the umask; an existing file keeps its mode).  Missing parent directories are created.
-    Any OS error becomes a one-line :class:`~hpsnet.errors.ModelError` (the temporary file removed).
-    """
-    from .errors import ModelError
+class AtomicFile:
+    """An output file that is either complete or absent: a temporary file in the target's directory
+    (``fd``, open for writing; missing parent directories created), made the file by :meth:`commit`
+    (``os.replace``) or removed by :meth:`abort`.  It has the mode a plain ``open`` would give
+    (0o666 minus the umask; an existing file keeps its mode).  Any OS error is a one-line
+    :class:`~hpsnet.errors.ModelError` naming the path (the temporary file removed)."""
 
-    path = os.fspath(path)
-    target = os.path.realpath(path) if os.path.islink(path) else path
-    tmp = None
-    try:
-        if os.path.isdir(target):
-            raise IsADirectoryError(21, "Is a directory")
-        d = os.path.dirname(os.path.abspath(target)) or "."
-        os.makedirs(d, exist_ok=True)
+    def __init__(self, path, *, option: str | None = None):
+        self.path, self.option = os.fspath(path), option
+        self.target = os.path.realpath(self.path) if os.path.islink(self.path) else self.path
+        self.tmp = None
         try:
-            mode = stat.S_IMODE(os.stat(target).st_mode)
-        except FileNotFoundError:
-            mode = 0o666 & ~_umask()
-        fd, tmp = tempfile.mkstemp(dir=d, prefix=".hpsnet.", suffix=os.path.splitext(target)[1])
-        with os.fdopen(fd, "wb" if isinstance(data, bytes) else "w", **({} if isinstance(data, bytes) else {"encoding": "utf-8"})) as fh:
-            os.fchmod(fh.fileno(), mode)
-            fh.write(data)
-        os.replace(tmp, target)
-        tmp = None
-    except OSError as exc:
-        raise ModelError(f"cannot write {path!r}: {exc.strerror or exc}", where=option) from None
-    finally:
-        if tmp is not None:
+            if os.path.isdir(self.target):
+                raise IsADirectoryError(21, "Is a directory")
+            d = os.path.dirname(os.path.abspath(self.target)) or "."
+            os.makedirs(d, exist_ok=True)
             try:
-                os.unlink(tmp)
+                mode = stat.S_IMODE(os.stat(self.target).st_mode)
+            except FileNotFoundError:
+                mode = 0o666 & ~_umask()
+            self.fd, self.tmp = tempfile.mkstemp(dir=d, prefix=".hpsnet.", suffix=os.path.splitext(self.target)[1])
+            os.fchmod(self.fd, mode)
+        except OSError as exc:
+            self.abort()
+            raise self.error(exc) from None
+
+    def error(self, exc):
+        from .errors import ModelError
+
+        text = exc if isinstance(exc, str) else (exc.strerror or str(exc))
+        return ModelError(f"cannot write {self.path!r}: {text}", where=self.option)
+
+    def commit(self) -> None:
+        """Make the written temporary file the target (``fd`` must be closed)."""
+        try:
+            os.replace(self.tmp, self.target)
+            self.tmp = None
+        except OSError as exc:
+            self.abort()
+            raise self.error(exc) from None
+
+    def abort(self) -> None:
+        if self.tmp is not None:
+            try:
+                os.unlink(self.tmp)
             except OSError:
                 pass
+            self.tmp = None
+
+
+def atomic_write(path: str, data: bytes | str, *, option: str | None = None) -> None:
+    """The one writer of every output file: either complete or absent (:class:`AtomicFile`)."""
+    out = AtomicFile(path, option=option)
+    try:
+        with os.fdopen(out.fd, "wb" if isinstance(data, bytes) else "w",
+                       **({} if isinstance(data, bytes) else {"encoding": "utf-8"})) as fh:
+            fh.write(data)
+    except OSError as exc:
+        out.abort()
+        raise out.error(exc) from None
+    except BaseException:
+        out.abort()
+        raise
+    out.commit()

@@ -157,7 +157,7 @@ class SegmentStore:
         return self.T[:k], self.H[:k], self.Y[:k], self.Y[1:k + 1], self.D[:k, 0], self.D[:k, 1]
 
 
-def rodas4(ode, y0, t_end, rtol, atol, max_step, progress=None, wall0=None):
+def rodas4(ode, y0, t_end, rtol, atol, max_step, progress=None, wall0=None, on_step=None):
     """Integrate with RODAS4 on [0, t_end]; returns (steps, failure, t_last, y_last, segments).
 
     ``segments``: arrays with one row per accepted step (t_old, h, y_old, y_new, d2, d3) for
@@ -170,7 +170,8 @@ def rodas4(ode, y0, t_end, rtol, atol, max_step, progress=None, wall0=None):
     in-place ``solve(b)`` (the protocol in the module docstring; e.g. :class:`DenseODE`).
     ``atol`` is one number per state; ``progress(msg)`` is called about every 10 % of
     [0, t_end] once the run has taken more than 1 s of wall time (``wall0``: its start,
-    ``time.perf_counter()``; default now).  ``failure`` is None or (t, message, y) --
+    ``time.perf_counter()``; default now).  ``on_step(t, store)`` is called after every accepted
+    step (``store.segments()``: the steps so far), e.g. to sample and write output as it comes.  ``failure`` is None or (t, message, y) --
     step size underflow, or a right-hand side that is non-finite at an accepted state.
     Each stage is evaluated into its row of ``K`` with preallocated work vectors.
     """
@@ -263,6 +264,8 @@ def rodas4(ode, y0, t_end, rtol, atol, max_step, progress=None, wall0=None):
             t = t_end if last else t + h
             y = ynew
             absy, absn = absn, absy
+            if on_step is not None:
+                on_step(t, store)
             if last:
                 break
             hnew = min(hnew, hmax)
@@ -335,7 +338,9 @@ class DenseODE:
     """
 
     def __init__(self, f, jac, n: int, *, dfdt=None, autonomous: bool = False):
-        from scipy.linalg import lapack
+        from .lapack import lapack as _lapack
+
+        lapack = _lapack()
 
         self.n = int(n)
         self._f, self._jac, self._dfdt, self.autonomous = f, jac, dfdt, bool(autonomous)

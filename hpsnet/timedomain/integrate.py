@@ -7,7 +7,10 @@ unknowns) -- else it falls back to Radau.  It runs on
 :class:`~hpsnet.timedomain.problem.FastODE`: the split ``f = L·y + r(t, y_S)``, the
 exact Jacobian and ∂f/∂t, and the LU of (1/(hγ))·I − J as a LAPACK band
 factorisation in the reverse-Cuthill-McKee order of the Jacobian pattern.  Dense
-output is evaluated once at the end for the whole sample grid.
+output and the output columns are evaluated a block of :data:`STREAM_BLOCK` samples at a time
+as the steps pass them, and handed to a ``sink`` when one is given (the CLI's CSV writer,
+:mod:`hpsnet.timedomain.stream`).  ``stats``: ``wall_s`` the integration's own wall time,
+``setup_s`` the solver's set-up before it, ``output_s`` the output sampled during it.
 Measured (hps_typical ``rate_3``, 2 s, 2-core machine): what limits the step is the
 phase accuracy of the model's own lightly damped oscillations, not the kHz pipe modes
 (L-stability damps them) nor the ripple.  With a speed STEP the undamped 137 Hz column
@@ -66,9 +69,17 @@ def check_grid(ct, sc: Scenario) -> int:
     return int(samples)
 
 
+#: output rows sampled, evaluated and handed to a sink at a time while RODAS4 runs
+STREAM_BLOCK = 2048
+
+
 def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: str | None = None, rk4_step: float | None = None,
-              keep_states: bool = False) -> Result:
-    """Integrate ``prob`` over [0, sc.t_end]; raises :class:`IntegrationError` (with ``partial``) on failure."""
+              keep_states: bool = False, sink=None) -> Result:
+    """Integrate ``prob`` over [0, sc.t_end]; raises :class:`IntegrationError` (with ``partial``) on failure.
+
+    ``sink``: an object with ``push(t, data)`` (e.g. a :class:`~hpsnet.timedomain.stream.CSVStream`)
+    that receives the output rows in order -- with RODAS4 in blocks of :data:`STREAM_BLOCK` rows as
+    the integration passes them, with the other methods at the end.  The caller closes it."""
     ct = prob.ct
     check_grid(ct, sc)
     method = method or sc.method
@@ -85,8 +96,26 @@ def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: st
     atol_v = np.full(n, atol) if atol is not None else sc.rtol * scale
     Ys = np.empty((n, grid.size))
     Zs = np.empty((prob.na, grid.size))
+    data = np.empty((len(ct.columns), grid.size))
     filled = 0
+    emitted = 0
+
+    def emit_upto(j1):
+        """The output columns of samples [emitted, j1), to the sink too."""
+        nonlocal emitted
+        if j1 > emitted:
+            j0 = emitted
+            block = prob.outputs(grid[j0:j1], Ys[:, j0:j1], Zs[:, j0:j1])   # a view of sample-major rows
+            data[:, j0:j1] = block
+            emitted = j1
+            if sink is not None:
+                sink.push(grid[j0:j1], block)
+    # the solver's set-up (importing LAPACK, the band ordering) is timed apart from the integration
+    t_setup = _time.perf_counter()
+    ode = FastODE(prob) if rk4_step is None and method == "Rodas" and prob.fast else None
+    setup_s = _time.perf_counter() - t_setup
     wall0 = _time.perf_counter()
+    output_s = 0.0
     steps = 0
     next_report = 0.1
     failure = None
@@ -131,15 +160,26 @@ def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: st
                 t_last = tt
         except InnerFailure as exc:
             failure = (exc.t, str(exc), y)
-    elif method == "Rodas" and prob.fast:
-        ode = FastODE(prob)
+    elif ode is not None:
         Ys[:, 0] = y0
-        filled = 1
         yp0 = y0[ode.perm]
+
+        def on_step(tt, store):
+            # the samples strictly before the step's end are final: sample and emit them a block at a
+            # time (timed apart: output is not integration)
+            nonlocal filled, output_s
+            if grid[min(filled + STREAM_BLOCK, grid.size - 1)] < tt * (1.0 - 1e-12):
+                t0 = _time.perf_counter()
+                j1 = int(np.searchsorted(grid, tt * (1.0 - 1e-12), side="left"))
+                dense_output(store.segments(), grid[filled:j1], n, rows=ode.iperm, out=Ys[:, filled:j1])
+                filled = j1
+                emit_upto(j1)
+                output_s += _time.perf_counter() - t0
+
         steps, fail, t_last, y_last, segs = rodas4(ode, yp0, t_end, sc.rtol, atol_v[ode.perm], sc.max_step,
-                                                   progress=progress, wall0=wall0)
+                                                   progress=progress, wall0=wall0, on_step=on_step)
         j1 = int(np.searchsorted(grid, t_last + 1e-12 * max(1.0, t_last), side="right"))
-        dense_output(segs, grid[:j1], n, rows=ode.iperm, out=Ys[:, :j1])
+        dense_output(segs, grid[filled:j1], n, rows=ode.iperm, out=Ys[:, filled:j1])
         filled = j1
         if fail is not None:
             failure = (fail[0], fail[1], np.asarray(fail[2])[ode.iperm])
@@ -183,14 +223,14 @@ def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: st
             failure = (exc.t, str(exc), solver.y if solver is not None else y0)
         except (ValueError, ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError) as exc:
             failure = (t_last, f"{exc.__class__.__name__}: {exc}", solver.y if solver is not None else y0)
-    wall = _time.perf_counter() - wall0
-    stats = {"wall_s": wall, "steps": steps, "nfev": prob.nfev, "njev": prob.njev, "newton_iterations": prob.nnewton,
+    wall = _time.perf_counter() - wall0 - output_s
+    stats = {"wall_s": wall, "setup_s": setup_s, "output_s": output_s, "steps": steps, "nfev": prob.nfev, "njev": prob.njev, "newton_iterations": prob.nnewton,
              "method": "RK4" if rk4_step is not None else method, "rtol": sc.rtol, "n_states": n, "n_algebraic": prob.na}
     if prob.initial_report is not None:
         stats["initial_state"] = prob.initial_report
-    Yk, Zk, tk = Ys[:, :filled], Zs[:, :filled], grid[:filled]
-    data = prob.outputs(tk, Yk, Zk) if filled else np.zeros((len(ct.columns), 0))
-    res = Result(tk, list(ct.columns), data, complete=failure is None, stats=stats, t_reached=t_last if failure else t_end,
+    emit_upto(filled)
+    Yk, tk = Ys[:, :filled], grid[:filled]
+    res = Result(tk, list(ct.columns), data[:, :filled], complete=failure is None, stats=stats, t_reached=t_last if failure else t_end,
                  states=Yk.copy() if keep_states else None)
     if failure is not None:
         tf, msg, yf = failure

@@ -48,7 +48,7 @@ class Result:
         head = ",".join(["t"] + self.columns) + "\n"
         if not arr.size:
             return head
-        return head + _format_rows(arr)
+        return head + format_rows(arr)
 
     def write(self, path: str) -> None:
         from ..report import atomic_write
@@ -80,7 +80,8 @@ def partial_path(path: str) -> str:
     return f"{base}.partial{ext}"
 
 
-def _format_rows(arr: np.ndarray) -> str:
+def format_rows(arr: np.ndarray) -> str:
+    """The CSV text of the rows of ``arr`` (n_rows, n_columns), each value ``'%.9g'``."""
     n_rows, n_cols = arr.shape
     row = ",".join(["%.9g"] * n_cols) + "\n"
     block = 2048
