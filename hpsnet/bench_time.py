@@ -19,7 +19,10 @@ On the benchmark model's scenario ``rate_3`` (steering wheel at 3 rad/s, pump ri
   with the derivation cached (interpreter start, imports, loading, the initial state,
   integration, output sampling and writing), best of ``repeat``: ``csv_s`` / ``npz_s`` its wall
   time writing a CSV / an npz; ``integration_s`` the integration's own wall time as the run
-  reports it (``stats.wall_s``); ``ratio_csv`` / ``ratio_npz`` = end to end / integration.
+  reports it (``stats.wall_s``: the steps only, without the solver's set-up ``setup_*_s`` --
+  importing LAPACK, the band ordering -- and the output sampled during the run ``output_*_s``);
+  ``ratio_csv`` / ``ratio_npz`` = end to end / integration, ``overhead_*_s`` their difference,
+  ``floor_s`` a process that imports numpy and stops (:func:`end_to_end`).
 
   RK4 at the thesis's 1e-5 s is UNSTABLE on this model: the valve-node pressures decay
   at ~6e5 1/s and RK4's real stability interval is |h·λ| ≤ 2.785.  So ``rk4_s`` and
@@ -60,7 +63,13 @@ def max_dev_rel(a, b, names) -> tuple[float, str]:
 
 
 def end_to_end(model, repeat: int, say) -> dict:
-    """Fresh ``hpsnet simulate`` processes (cache warm): wall time against the integration's own."""
+    """Fresh ``hpsnet simulate`` processes (cache warm): wall time against the integration's own.
+
+    Warm means hpsnet's cache and Python's bytecode cache: the processes run with
+    ``PYTHONPYCACHEPREFIX`` in a temporary directory and without ``PYTHONDONTWRITEBYTECODE`` (which
+    would recompile hpsnet's modules in every process, ~0.1 s, where a user's installation has them
+    compiled).  ``floor_s`` is the same kind of process running ``import numpy`` only: what no
+    change to hpsnet can remove."""
     import json
     import os
     import subprocess
@@ -69,21 +78,37 @@ def end_to_end(model, repeat: int, say) -> dict:
 
     out = {"scenario": SCENARIO}
     with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, PYTHONPYCACHEPREFIX=os.path.join(tmp, "pycache"))
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+
+        def run(cmd):
+            return subprocess.run(cmd, capture_output=True, text=True, check=True, env=env)
+
         for ext in ("csv", "npz"):
             path = os.path.join(tmp, f"run.{ext}")
             cmd = [sys.executable, "-m", "hpsnet", "simulate", str(model), "--scenario", SCENARIO, "--out", path, "--json"]
-            subprocess.run(cmd, capture_output=True, text=True, check=True)          # the cache is warm after this one
-            best, integ = None, None
+            run(cmd)                                 # the caches are warm after this one
+            best, stats = None, None
             for _ in range(max(1, repeat)):
                 t0 = time.perf_counter()
-                run = subprocess.run(cmd, capture_output=True, text=True, check=True)
+                done = run(cmd)
                 wall = time.perf_counter() - t0
                 if best is None or wall < best:
-                    best, integ = wall, float(json.loads(run.stdout)["stats"]["wall_s"])
+                    best, stats = wall, json.loads(done.stdout)["stats"]
+            integ = float(stats["wall_s"])
             out[f"{ext}_s"] = best
             out[f"integration_{ext}_s"] = integ
             out[f"ratio_{ext}"] = best / integ
+            out[f"overhead_{ext}_s"] = best - integ
+            out[f"setup_{ext}_s"] = float(stats.get("setup_s", 0.0))
+            out[f"output_{ext}_s"] = float(stats.get("output_s", 0.0))
             say(f"time domain: end to end ({ext}) {best:.2f} s, integration {integ:.2f} s")
+        floor = []
+        for _ in range(max(1, repeat)):
+            t0 = time.perf_counter()
+            run([sys.executable, "-c", "import numpy"])
+            floor.append(time.perf_counter() - t0)
+        out["floor_s"] = min(floor)
     out["integration_s"] = out["integration_csv_s"]
     return out
 
@@ -183,4 +208,6 @@ def bench(res: dict, model, repeat: int, say) -> None:
          f"{e2e['ratio_csv']:.2f}", "≤ 1.5"],
         [f"time domain: warm `simulate` end to end / integration, npz ({e2e['npz_s']:.2f} s / {e2e['integration_npz_s']:.2f} s)",
          f"{e2e['ratio_npz']:.2f}", ""],
+        ["time domain: the same, what is not integration (CSV); a bare `python -c 'import numpy'`",
+         f"{e2e['overhead_csv_s']:.2f} s; {e2e['floor_s']:.2f} s", ""],
     ])
