@@ -16,16 +16,30 @@
   ``tmp_path``; returns the ``Path``.
 * The bundled models: ``models_dir``, ``hps_typical``, ``hps_kinematic``, ``hps_hydraulic_demo``
   (``Path`` objects).
+* Hypothesis draws the same examples on every machine and every run (profile ``hpsnet``,
+  ``derandomize``): a property test's verdict must not be a lottery on a fresh clone.  Set
+  ``HPSNET_HYPOTHESIS=explore`` for fresh random examples each run, to look for new failures
+  (and pin what it finds with ``@example``, as tests/test_tables.py does).
 """
 from __future__ import annotations
 
 import json
+import os
 import textwrap
 from pathlib import Path
 
 import pytest
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
+
+try:
+    from hypothesis import settings as _hyp_settings
+except ImportError:  # pragma: no cover - the test extra brings it
+    _hyp_settings = None
+if _hyp_settings is not None:
+    _hyp_settings.register_profile("hpsnet", derandomize=True, database=None)
+    _hyp_settings.register_profile("explore", derandomize=False, database=None)
+    _hyp_settings.load_profile("explore" if os.environ.get("HPSNET_HYPOTHESIS") == "explore" else "hpsnet")
 
 
 # ------------------------------------------------------------------------------ derivation cache
