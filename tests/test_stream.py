@@ -18,7 +18,7 @@ from hpsnet.timedomain import stream
 from hpsnet.timedomain.integrate import STREAM_BLOCK
 from test_timedomain import MSD
 
-pytestmark = pytest.mark.skipif(not stream.available(), reason="the streamed CSV needs os.fork")
+pytestmark = pytest.mark.skipif(not stream.available(), reason="the streamed CSV needs POSIX file-descriptor passing")
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -53,18 +53,32 @@ def test_failed_run_leaves_only_the_partial_file(tmp_path, write_model, run_cli)
 def test_abort_removes_the_file_and_reaps_the_writer(tmp_path):
     s = stream.CSVStream(tmp_path / "x.csv", ["a", "b"], 100)
     s.push(np.arange(10.0), np.ones((2, 10)))
-    pid = s.pid
+    proc = s.proc
     s.abort()
     assert not (tmp_path / "x.csv").exists() and _debris(tmp_path) == []
-    with pytest.raises(ChildProcessError):
-        os.waitpid(pid, os.WNOHANG)                          # reaped: no zombie
+    assert proc.returncode is not None                      # reaped: no zombie
+
+
+def test_rows_pushed_in_pieces_are_the_whole_text(tmp_path):
+    """Blocks of any size, a block boundary inside the formatter's own blocks, the last one short."""
+    rng = np.random.default_rng(3)
+    t = np.arange(5000) * 1e-3
+    data = rng.standard_normal((3, 5000)) * 10.0 ** rng.integers(-12, 12, (3, 5000))
+    s = stream.CSVStream(tmp_path / "x.csv", ["a", "b", "c"], 6000)
+    for j0, j1 in ((0, 1), (1, 2049), (2049, 2050), (2050, 4999), (4999, 5000)):
+        s.push(t[j0:j1], data[:, j0:j1])
+    s.close()
+    want = td.Result(t, ["a", "b", "c"], data).csv_text()
+    assert (tmp_path / "x.csv").read_text() == want
+    np.testing.assert_array_equal(np.loadtxt(tmp_path / "x.csv", delimiter=",", skiprows=1)[:, 1:].T,
+                                  np.array([[float("%.9g" % v) for v in row] for row in data]))
 
 
 def test_a_killed_writer_is_a_one_line_error_and_no_file(tmp_path):
     s = stream.CSVStream(tmp_path / "x.csv", ["a"], 100)
     s.push(np.arange(3.0), np.ones((1, 3)))
-    os.kill(s.pid, signal.SIGKILL)
-    time.sleep(0.1)
+    s.proc.kill()
+    s.proc.wait()
     s.push(np.arange(3.0, 6.0), np.ones((1, 3)))            # the pipe is broken: not raised here
     with pytest.raises(ModelError, match=r"cannot write .*x\.csv.*writer process ended with status -9"):
         s.close()
@@ -72,11 +86,10 @@ def test_a_killed_writer_is_a_one_line_error_and_no_file(tmp_path):
 
 
 def test_the_writer_reports_its_own_error(tmp_path, monkeypatch):
-    """A failure inside the writer (here: formatting raises) reaches the parent's error message."""
-    def boom(rows):
-        raise RuntimeError("formatter exploded")
-
-    monkeypatch.setattr(stream, "format_rows", boom)
+    """What the writer says on failure reaches the parent's one-line error."""
+    script = tmp_path / "bad_writer.py"
+    script.write_text("import sys\nsys.stdin.buffer.read()\nsys.stderr.write('RuntimeError: formatter exploded')\nsys.exit(1)\n")
+    monkeypatch.setattr(stream, "WRITER", script)
     s = stream.CSVStream(tmp_path / "x.csv", ["a"], 10)
     s.push(np.arange(2.0), np.ones((1, 2)))
     with pytest.raises(ModelError, match="RuntimeError: formatter exploded"):

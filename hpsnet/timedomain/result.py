@@ -40,10 +40,7 @@ class Result:
 
     def csv_text(self) -> str:
         """The header ``t,<signal>,...`` and one row per sample, each value ``'%.9g'`` -- the text of
-        ``np.savetxt(fmt="%.9g", delimiter=",")``, formatted a block of rows at a time with one
-        ``%`` over the block (a quarter faster than savetxt's row loop; measured faster than
-        ``repr``/``format`` joins, ``np.char.mod`` and ``ndarray.tofile``; formatting half the rows
-        in a forked process gained nothing on a loaded 2-core machine)."""
+        ``np.savetxt(fmt="%.9g", delimiter=",")`` (:mod:`.csvtext`)."""
         arr = np.vstack([self.t[None, :], self.data]).T
         head = ",".join(["t"] + self.columns) + "\n"
         if not arr.size:
@@ -81,13 +78,7 @@ def partial_path(path: str) -> str:
 
 
 def format_rows(arr: np.ndarray) -> str:
-    """The CSV text of the rows of ``arr`` (n_rows, n_columns), each value ``'%.9g'``."""
-    n_rows, n_cols = arr.shape
-    row = ",".join(["%.9g"] * n_cols) + "\n"
-    block = 2048
-    full = row * block
-    parts = []
-    for i in range(0, n_rows, block):
-        chunk = arr[i:i + block]
-        parts.append((full if chunk.shape[0] == block else row * chunk.shape[0]) % tuple(chunk.ravel().tolist()))
-    return "".join(parts)
+    """The CSV text of the rows of ``arr`` (n_rows, n_columns), each value ``'%.9g'`` (:mod:`.csvtext`)."""
+    from .csvtext import format_flat
+
+    return format_flat(np.ascontiguousarray(arr, dtype=float).ravel().tolist(), arr.shape[1])

@@ -2,19 +2,22 @@
 
 Formatting 40k rows x 39 values as text takes ~0.3 s of Python (``'%.9g'``), half the
 integration of ``hps_kinematic``'s ``rate_3``, and a single process can only do it after the
-last step.  A CSVStream forks a writer process before the integration starts.  The integration
-hands it each block of finished output rows (:meth:`push`): they are copied into a buffer the
-two processes share (an anonymous ``mmap``), and the row count is sent down a pipe.  The writer
-formats those rows on the other core while the integration goes on, into a temporary file next
-to the target.  :meth:`close` waits for it, and makes the file the target atomically; :meth:`abort`
-kills it and removes the file, for a run that failed or was interrupted.  The text is
-:meth:`~hpsnet.timedomain.result.Result.csv_text` byte for byte (the same formatter on the same
-values).
+last step.  A CSVStream starts a writer process (:mod:`.csv_writer`) before the integration.  The
+integration hands it each block of finished output rows (:meth:`~CSVStream.push`): they are
+copied into a buffer the two processes share (a memory file both map), and the row count is sent
+down the writer's stdin.  The writer formats those rows on the other core while the integration
+goes on, into a temporary file next to the target.  :meth:`~CSVStream.close` waits for it and makes
+the file the target atomically; :meth:`~CSVStream.abort` kills it and removes the file, for a run
+that failed or was interrupted.  The text is :meth:`~hpsnet.timedomain.result.Result.csv_text`
+byte for byte (one formatter, :mod:`.csvtext`, on the same values).
 
-Hand-written because no library does it: the standard library's ``multiprocessing`` would pickle
-each block through a queue; the shared buffer and a pipe of row counts copy nothing twice.
-POSIX only (``os.fork``); :func:`available` says whether it can be used, and the caller writes
-the file after the run otherwise.
+The writer is a fresh interpreter (standard library only, ~0.05 s to start on the idle core), not a
+fork: a forked child shares the parent's pages copy-on-write, and the parent's every later write to
+them (reference counts included) faulted a page copy -- measured +0.02 s on the solver's set-up
+alone.  Hand-written because no library does this: ``multiprocessing`` would pickle each block
+through a queue (and its shared memory needs a resource-tracker process); the shared buffer and a
+pipe of row counts copy nothing twice.  POSIX (``pass_fds``); :func:`available` says whether it
+can be used, and the caller writes the file after the run otherwise.
 """
 from __future__ import annotations
 
@@ -22,14 +25,16 @@ import contextlib
 import os
 import signal
 import struct
+import sys
+from pathlib import Path
 
 import numpy as np
 
 from ..report import AtomicFile
-from .result import format_rows
 
 _COUNT = struct.Struct("<q")      # a message: the number of rows now in the buffer
 _DONE = -1                        # ... or: no more rows
+WRITER = Path(__file__).with_name("csv_writer.py")
 
 
 class _Terminated(KeyboardInterrupt):
@@ -57,45 +62,66 @@ def terminate_as_interrupt():
 
 
 def available() -> bool:
-    """Whether a writer process can be forked here (POSIX)."""
-    return hasattr(os, "fork") and os.name == "posix"
+    """Whether a writer process can be started here (POSIX: it inherits two file descriptors)."""
+    return os.name == "posix"
+
+
+def _memory_file(size: int) -> int:
+    """A file descriptor of ``size`` bytes of memory both processes can map: a memfd (Linux), else an
+    unlinked temporary file."""
+    if hasattr(os, "memfd_create"):
+        fd = os.memfd_create("hpsnet-csv", 0)
+    else:  # pragma: no cover - non-Linux POSIX
+        import tempfile
+
+        fd, name = tempfile.mkstemp(prefix=".hpsnet-csv-")
+        os.unlink(name)
+    try:
+        os.ftruncate(fd, size)
+    except OSError:
+        os.close(fd)
+        raise
+    return fd
 
 
 class CSVStream:
     """The CSV of a run with ``columns`` (and ``t`` first) and at most ``capacity`` rows, written to
-    ``path`` by a forked process while the run goes on (module docstring)."""
+    ``path`` by a writer process while the run goes on (module docstring)."""
 
     def __init__(self, path, columns, capacity: int, *, option: str | None = None):
         import mmap
+        import subprocess
 
         self.columns = list(columns)
         self.capacity = int(capacity)
         width = 1 + len(self.columns)
+        size = max(8, self.capacity * width * 8)
         self._file = AtomicFile(path, option=option)
-        self._mm = mmap.mmap(-1, max(8, self.capacity * width * 8))
-        self.buf = np.frombuffer(self._mm, dtype=float, count=self.capacity * width).reshape(self.capacity, width)
+        self._mm = self.buf = self.proc = None
+        self._buf_fd = -1
         self.rows = 0
-        head = (",".join(["t"] + self.columns) + "\n").encode()
         try:
-            r, w = os.pipe()           # rows ready: parent -> writer
-            er, ew = os.pipe()         # the writer's error text: writer -> parent
-            pid = os.fork()
+            self._buf_fd = _memory_file(size)
+            self._mm = mmap.mmap(self._buf_fd, size)
+            self.buf = np.frombuffer(self._mm, dtype=float, count=self.capacity * width).reshape(self.capacity, width)
+            # its own session: the terminal's Ctrl-C is the parent's to handle (it aborts the writer)
+            self.proc = subprocess.Popen(
+                [sys.executable, "-E", "-s", "-S", str(WRITER), str(self._buf_fd), str(self._file.fd), str(width),
+                 str(self.capacity)], stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                pass_fds=(self._buf_fd, self._file.fd), bufsize=0, start_new_session=True)
         except OSError:                # no process to be had: the caller writes the file at the end
             self._release()
             self._file.abort()
             raise
-        if pid == 0:                   # the writer: never returns
-            code = 1
-            try:
-                os.close(w)
-                os.close(er)
-                code = _writer(r, ew, self._file.fd, self.buf, head)
-            finally:
-                os._exit(code)
-        os.close(r)
-        os.close(ew)
         os.close(self._file.fd)
-        self.pid, self._w, self._er = pid, w, er
+        head = (",".join(["t"] + self.columns) + "\n").encode()
+        self._send(_COUNT.pack(len(head)) + head)
+
+    def _send(self, data: bytes) -> None:
+        try:
+            self.proc.stdin.write(data)
+        except OSError:                # the writer died (killed): close() reports it
+            pass
 
     def push(self, t, data) -> None:
         """Rows ``t`` (m,) with the columns ``data`` (n_columns, m), after those pushed before."""
@@ -108,83 +134,47 @@ class CSVStream:
         self.buf[j0:j1, 0] = t
         self.buf[j0:j1, 1:] = np.asarray(data).T
         self.rows = j1
-        try:
-            os.write(self._w, _COUNT.pack(j1))
-        except OSError:                # the writer died (killed): close() reports it
-            pass
+        self._send(_COUNT.pack(j1))
 
     def close(self) -> None:
         """Wait for the writer and make its file the target; a writer that failed is a one-line error."""
+        self._send(_COUNT.pack(_DONE))
         try:
-            os.write(self._w, _COUNT.pack(_DONE))
-        except OSError:                # the writer is gone: its status says why
+            self.proc.stdin.close()
+        except OSError:
             pass
-        os.close(self._w)
-        _, status = os.waitpid(self.pid, 0)
-        with os.fdopen(self._er, "rb") as fh:
-            text = fh.read().decode(errors="replace").strip()
+        err = self.proc.stderr.read().decode(errors="replace").strip()
+        code = self.proc.wait()
         self._release()
-        if os.waitstatus_to_exitcode(status) != 0:
+        if code != 0:
             self._file.abort()
-            raise self._file.error(text or f"the CSV writer process ended with status {os.waitstatus_to_exitcode(status)}")
+            raise self._file.error(err or f"the CSV writer process ended with status {code}")
         self._file.commit()
 
     def abort(self) -> None:
         """Stop the writer and remove its file (a failed or interrupted run)."""
-        try:
-            os.kill(self.pid, signal.SIGKILL)
-        except OSError:
-            pass
-        for fd in (self._w, self._er):
+        if self.proc is not None:
             try:
-                os.close(fd)
+                self.proc.kill()
             except OSError:
                 pass
-        try:
-            os.waitpid(self.pid, 0)
-        except ChildProcessError:
-            pass
+            for fh in (self.proc.stdin, self.proc.stderr):
+                try:
+                    fh.close()
+                except OSError:
+                    pass
+            self.proc.wait()
         self._release()
         self._file.abort()
 
     def _release(self) -> None:
         self.buf = None
-        try:
-            self._mm.close()
-        except BufferError:            # pragma: no cover - a view still held
-            pass
-
-
-def _read_count(fd: int):
-    b = b""
-    while len(b) < _COUNT.size:
-        chunk = os.read(fd, _COUNT.size - len(b))
-        if not chunk:
-            return None
-        b += chunk
-    return _COUNT.unpack(b)[0]
-
-
-def _writer(r: int, ew: int, fd: int, buf, head: bytes) -> int:
-    """The writer process: format the rows as their counts arrive; 0 when all were written."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the parent's to handle (it aborts us)
-    try:
-        with os.fdopen(fd, "wb", buffering=1 << 20) as fh:
-            fh.write(head)
-            done = 0
-            while True:
-                j = _read_count(r)
-                if j is None:                          # the parent went away without closing: no file
-                    return 3
-                if j == _DONE:
-                    break
-                if j > done:
-                    fh.write(format_rows(buf[done:j]).encode())
-                    done = j
-        return 0
-    except OSError as exc:
-        os.write(ew, (exc.strerror or str(exc)).encode())
-        return 1
-    except BaseException as exc:  # noqa: BLE001 - reported to the parent, which raises
-        os.write(ew, f"{type(exc).__name__}: {exc}".encode())
-        return 1
+        if self._mm is not None:
+            try:
+                self._mm.close()
+            except BufferError:        # pragma: no cover - a view still held
+                pass
+            self._mm = None
+        if self._buf_fd >= 0:
+            os.close(self._buf_fd)
+            self._buf_fd = -1
