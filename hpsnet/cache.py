@@ -95,12 +95,24 @@ def get(k: str, name: str):
 def put(k: str, name: str, obj) -> None:
     if not enabled():
         return
-    d = cache_dir() / k
+    put_bytes(cache_dir() / k / f"{name}.pkl", pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL))
+
+
+def put_bytes(path: Path, data: bytes) -> None:
+    """Write a cache file atomically (temporary file + rename); a cache that cannot be written is not an error."""
+    tmp = None
     try:
-        d.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{name}.", suffix=".tmp")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".tmp")
         with os.fdopen(fd, "wb") as fh:
-            pickle.dump(obj, fh, protocol=pickle.HIGHEST_PROTOCOL)
-        os.replace(tmp, d / f"{name}.pkl")
+            fh.write(data)
+        os.replace(tmp, path)
+        tmp = None
     except OSError:
-        pass  # a cache that cannot be written is not an error
+        pass
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass

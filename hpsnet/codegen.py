@@ -133,9 +133,31 @@ def compile_source(source: str, name: str, tables=None):
     keys = table_keys(source)
     if keys:
         namespace["_tables"] = resolve_tables(keys, tables, name)
-    code = compile(source, f"<hpsnet-generated {name}>", "exec")
-    exec(code, namespace)
+    exec(_code_object(source, f"<hpsnet-generated {name}>"), namespace)
     return namespace[name]
+
+
+def _code_object(source: str, filename: str):
+    """``compile(source, filename, "exec")``, through the cache: the code object is kept as marshal
+    bytes keyed on the source, the name and this Python's bytecode version (like a ``.pyc``), so
+    a warm run does not recompile the generated kernels (~10 ms of a warm ``simulate``)."""
+    import hashlib
+    import importlib.util
+    import marshal
+
+    from . import cache
+
+    if not cache.enabled():
+        return compile(source, filename, "exec")
+    h = hashlib.sha256(f"{filename}\0{source}".encode()).hexdigest()[:32]
+    f = cache.cache_dir() / "bytecode" / f"{h}-{importlib.util.MAGIC_NUMBER.hex()}.bin"
+    try:
+        return marshal.loads(f.read_bytes())
+    except (OSError, ValueError, EOFError, TypeError):
+        pass
+    code = compile(source, filename, "exec")
+    cache.put_bytes(f, marshal.dumps(code))
+    return code
 
 
 def resolve_tables(keys, tables=None, what: str = "generated code") -> dict:

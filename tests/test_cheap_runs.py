@@ -6,11 +6,13 @@
   every halving of the step).
 * A warm ``roots`` imports neither sympy nor pint; RODAS4 runs without scipy.integrate.
 * The simulation CSV is byte for byte what ``np.savetxt(fmt="%.9g")`` writes.
+* A warm run does not recompile the generated kernels (their code objects are cached).
 """
 from __future__ import annotations
 
 import io
 import json
+import os
 import pickle
 import subprocess
 import sys
@@ -170,6 +172,30 @@ def test_rodas4_does_not_import_scipy_integrate(write_model):
     assert simulate(p, "run").stats["method"] == "Rodas"             # the fast path, not the scipy solvers
     mods = _modules_after(f"from hpsnet.timedomain import simulate; simulate({str(p)!r}, 'run')")
     assert not mods["scipy.integrate"] and not mods["sympy"] and not mods["pint"]
+
+
+def test_warm_run_does_not_recompile_the_generated_code(write_model, tmp_path):
+    """The generated kernels' code objects are cached (marshal, keyed on source and bytecode version):
+    a warm simulate compiles none of them; a cold one compiles each, and stores it."""
+    p = write_model(TINY)
+    probe = textwrap.dedent(f"""
+        import builtins, io, contextlib
+        real, n = builtins.compile, [0]
+        def counting(source, filename, *a, **k):
+            n[0] += str(filename).startswith("<hpsnet-generated")
+            return real(source, filename, *a, **k)
+        builtins.compile = counting
+        from hpsnet.timedomain import simulate
+        simulate({str(p)!r}, "run")
+        print(n[0])
+    """)
+    counts = []
+    env = dict(os.environ, HPSNET_CACHE_DIR=str(tmp_path / "own-cache"))      # cold for the first run
+    for _ in range(2):
+        out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300, env=env)
+        assert out.returncode == 0, out.stderr
+        counts.append(int(out.stdout.split()[-1]))
+    assert counts[0] > 0 and counts[1] == 0, counts
 
 
 def test_csv_is_what_savetxt_writes():
