@@ -516,32 +516,62 @@ def _error(exc) -> int:
     return 2
 
 
+def entry() -> None:
+    """The program (the ``hpsnet`` script and ``python -m hpsnet``): :func:`main`, then the exit.
+
+    A command that leaves nothing open at its end (``set_defaults(exit_fast=True)``: ``simulate``,
+    whose files are complete and closed, its writer process reaped) exits with ``os._exit`` once
+    stdout and stderr are flushed, skipping the interpreter's teardown of numpy, scipy and the
+    compiled model: ~0.05 s, a seventh of what a warm ``simulate`` spends besides integrating."""
+    import os
+
+    code, fast = _main(None)
+    if fast:
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        except (BrokenPipeError, OSError):
+            pass
+        os._exit(code)
+    sys.exit(code)
+
+
 def main(argv=None) -> int:
+    """``hpsnet ARGV...`` in this process: the exit code (0, 2 for a user error, 130 interrupted)."""
+    return _main(argv)[0]
+
+
+def _main(argv):
+    code, args = _dispatch(argv)
+    return code, bool(getattr(args, "exit_fast", False))
+
+
+def _dispatch(argv):
     argv = list(sys.argv[1:] if argv is None else argv)
     ap, sub, add = _core_parser()
     try:
         if _needs_plugins(argv, sub):        # lazily: `hpsnet modal` never scans the entry points
             _extend(sub, add)
     except ModelError as exc:
-        return _error(exc)
+        return _error(exc), None
     argv, protected = _protect_negative_numbers(argv)
     args = ap.parse_args(argv)
     _unprotect(args, protected)
     if not getattr(args, "fn", None):
         ap.print_help()
-        return 2
+        return 2, args
     try:
-        return _run(args)
+        return _run(args), args
     except ModelError as exc:
-        return _error(exc)
+        return _error(exc), args
     except KeyboardInterrupt:
         print("hpsnet: interrupted", file=sys.stderr)
-        return 130
+        return 130, args
     except BrokenPipeError:
-        return 0
+        return 0, args
     except OSError as exc:               # a file the command reads or writes: one line, never a traceback
-        return _error(f"{str(exc.filename) + ': ' if exc.filename else ''}{exc.strerror or exc}")
+        return _error(f"{str(exc.filename) + ': ' if exc.filename else ''}{exc.strerror or exc}"), args
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()

@@ -103,6 +103,7 @@ def cmd_simulate(args) -> int:
 
 def _register_simulate(add) -> None:
     p = add("simulate", cmd_simulate, "time-domain simulation of the nonlinear network under a scenario")
+    p.set_defaults(exit_fast=True)          # it leaves nothing open at its end (hpsnet.cli.entry)
     p.add_argument("--scenario", required=True, metavar="NAME", help="a [scenarios.NAME] of the model file")
     p.add_argument("--t-end", type=float, default=None, metavar="T", help="simulated time [s] (overrides the scenario's t_end)")
     p.add_argument("--out", metavar="PATH.csv|.npz", help="write the signals (header t,<signal>,...)")
