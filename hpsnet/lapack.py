@@ -1,9 +1,9 @@
-"""``scipy.linalg.lapack`` for the integrators, without the 0.1 s of numpy submodules its import drags in.
+"""``scipy.linalg.lapack`` for the integrators, without the ~0.1 s of numpy submodules its import drags in.
 
 ``import scipy.linalg`` (scipy 1.17) runs ``array_api_compat``'s ``clone_module("numpy")``, which
 calls ``hasattr(numpy, name)`` for every name in ``dir(numpy)`` -- and so imports numpy's lazily
-loaded ``numpy.f2py`` (with ``charset_normalizer``), ``numpy.testing``, ``numpy.ma``, ... : ~0.13 s
-of a warm ``hpsnet simulate`` whose integration takes ~0.65 s, for modules it does not use.
+loaded ``numpy.f2py`` (with ``charset_normalizer``), ``numpy.testing``, ``numpy.ma``, ... : ~0.1 s
+of a warm ``hpsnet simulate`` whose integration takes ~0.6 s, for modules it does not use.
 Before that import, :func:`lapack` registers them as the standard library's
 :class:`importlib.util.LazyLoader` modules: the name exists, the module's code runs on its first
 attribute access -- so anyone who does use them gets the real module, transparently.  A module

@@ -156,7 +156,7 @@ class AtomicFile:
     def __init__(self, path, *, option: str | None = None):
         self.path, self.option = os.fspath(path), option
         self.target = os.path.realpath(self.path) if os.path.islink(self.path) else self.path
-        self.tmp = None
+        self.tmp, self.fd = None, None
         try:
             if os.path.isdir(self.target):
                 raise IsADirectoryError(21, "Is a directory")
@@ -169,6 +169,8 @@ class AtomicFile:
             self.fd, self.tmp = tempfile.mkstemp(dir=d, prefix=".hpsnet.", suffix=os.path.splitext(self.target)[1])
             os.fchmod(self.fd, mode)
         except OSError as exc:
+            if self.fd is not None:
+                os.close(self.fd)
             self.abort()
             raise self.error(exc) from None
 

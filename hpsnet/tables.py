@@ -47,6 +47,8 @@ EXTRAPOLATIONS = ("hold", "linear", "error")
 
 #: Gauss–Legendre nodes on [0, 1] for the integral of the reciprocal (exact for degree 39)
 _GL_N = 20
+#: the most quadrature sub-intervals of one table's ∫ dx/N (see Table._recip_prep)
+_SUB_BUDGET = 4096
 
 #: every table loaded in this process, by key (generated code resolves its tables here when the
 #: compiling caller gives none)
@@ -466,8 +468,10 @@ class Table:
                 a, b, whole, depth = stack.pop()
                 m = 0.5 * (a + b)
                 left, right = self._seg_int(prep, k, a, m), self._seg_int(prep, k, m, b)
-                # converged when halving changes it by no more than round-off (~1e-15 of the cell's integral)
-                if depth >= 30 or abs(left + right - whole) <= 1e-14 * max(abs(left + right), abs(cell) * (b - a) / (x[k + 1] - x[k])):
+                # converged when halving changes it by no more than round-off (~1e-15 of the cell's integral);
+                # bisection refines only next to a near-zero of N, but a budget bounds any pathological case
+                if (depth >= 30 or len(sval) + len(stack) >= _SUB_BUDGET
+                        or abs(left + right - whole) <= 1e-14 * max(abs(left + right), abs(cell) * (b - a) / (x[k + 1] - x[k]))):
                     sx.append(b)
                     sseg.append(k)
                     sval.append(left + right)

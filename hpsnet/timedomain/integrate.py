@@ -179,7 +179,8 @@ def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: st
         steps, fail, t_last, y_last, segs = rodas4(ode, yp0, t_end, sc.rtol, atol_v[ode.perm], sc.max_step,
                                                    progress=progress, wall0=wall0, on_step=on_step)
         j1 = int(np.searchsorted(grid, t_last + 1e-12 * max(1.0, t_last), side="right"))
-        dense_output(segs, grid[filled:j1], n, rows=ode.iperm, out=Ys[:, filled:j1])
+        if segs[0].size:               # no accepted step: the sample at t = 0 is y0 (set above)
+            dense_output(segs, grid[filled:j1], n, rows=ode.iperm, out=Ys[:, filled:j1])
         filled = j1
         if fail is not None:
             failure = (fail[0], fail[1], np.asarray(fail[2])[ode.iperm])
