@@ -62,8 +62,9 @@ def terminate_as_interrupt():
 
 
 def available() -> bool:
-    """Whether a writer process can be started here (POSIX: it inherits two file descriptors)."""
-    return os.name == "posix"
+    """Whether a writer process can be started here: POSIX (it inherits two file descriptors) and a
+    Python executable to run it (not so in some embedded interpreters)."""
+    return os.name == "posix" and bool(sys.executable) and os.path.exists(sys.executable)
 
 
 def _memory_file(size: int) -> int:
