@@ -17,8 +17,9 @@ pythonfmu packs).  What the FMU holds and exposes:
   that is no identifier is quoted (``'p-1'``, an FMI Q-name); the description of every variable
   gives the hpsnet name.
 * **Parameters** -- the model's ``[parameters]`` that the time-domain system uses (causality
-  parameter, variability fixed, values in the unit of the component parameters that use them -- SI
-  but for a few declared otherwise, e.g. rpm), applied at initialisation.
+  parameter, variability tunable, values in the unit of the component parameters that use them -- SI
+  but for a few declared otherwise, e.g. rpm), applied at initialisation and, when changed between
+  steps, from the next step on.
 * ``resources/``: the slave module, ``hpsnet_fmu.json`` (the variables, the scenario, the model
   file), ``model/`` with the model file, the files it ``extends``, the table files it names and the
   wrapper -- the FMU never reads the user's files.  It imports hpsnet (and numpy/scipy, and any

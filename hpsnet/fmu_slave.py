@@ -12,7 +12,8 @@ What it does, per FMI call:
 * ``fmi2Instantiate``: reads ``hpsnet_fmu.json`` and registers the variables -- the inputs (the
   named sources' values; causality input, variability continuous), the outputs (signals of
   ``hpsnet simulate``'s CSV; causality output) and the model's ``[parameters]`` (causality
-  parameter, variability fixed, SI values).  Nothing is compiled yet (pythonfmu's builder
+  parameter, variability tunable, SI values: set before the initialisation, or between steps --
+  e.g. a vehicle speed a co-simulation master changes as it drives).  Nothing is compiled yet (pythonfmu's builder
   instantiates the class too, to write modelDescription.xml).
 * ``fmi2ExitInitializationMode``: compiles the model's time-domain system (the derivation cache,
   ``HPSNET_CACHE_DIR`` or ``~/.cache/hpsnet``; the builder warmed it), applies the parameters and the
@@ -20,8 +21,8 @@ What it does, per FMI call:
   ``start``: steady hydraulics with the mechanics at rest, ``initial``).
 * ``fmi2DoStep(t, h)``: integrates [t, t + h] with the scenario's integrator -- hpsnet's RODAS4
   (:mod:`hpsnet.rosenbrock`) on the banded fast path, or scipy's Radau for an index-1 DAE -- with
-  the inputs held at the values set before the step (zero-order hold: a source's value is a
-  parameter of the compiled system, constant over a communication step), the scenario's rtol and
+  the inputs and the parameters held at the values set before the step (zero-order hold: a source's
+  value is a parameter of the compiled system, constant over a communication step), the scenario's rtol and
   atol.  Then the outputs at t + h.  The integrator restarts at every communication point (the
   input may jump there).
 """
@@ -64,14 +65,13 @@ class HpsnetSlave(Fmi2Slave):
                                         description=v["description"], getter=self._getter(self.output_values, v["fmi"])),
                                    nested=False)
         for v in cfg["parameters"]:
-            self.register_variable(Real(v["fmi"], causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+            self.register_variable(Real(v["fmi"], causality=Fmi2Causality.parameter, variability=Fmi2Variability.tunable,
                                         description=v["description"], start=float(v["start"]),
                                         getter=self._getter(self.param_values, v["fmi"]),
                                         setter=self._setter(self.param_values, v["fmi"])), nested=False)
         self.start_time = 0.0
         self.tolerance = None
         self.sim = None
-        self.fixed = {}
 
     def to_xml(self, model_options=None):
         """pythonfmu's modelDescription, with ``ModelStructure/InitialUnknowns`` listing the outputs
@@ -120,8 +120,6 @@ class HpsnetSlave(Fmi2Slave):
 
     def exit_initialization_mode(self):
         try:
-            # the parameters are fixed: their values at the end of the initialisation hold for the run
-            self.fixed = {v["name"]: self.param_values[v["fmi"]] for v in self.cfg["parameters"]}
             self.sim = _Simulation(self.resources, self.cfg, self.start_time, self.tolerance)
             self.sim.start(self._names_values())
             self._publish()
@@ -146,8 +144,9 @@ class HpsnetSlave(Fmi2Slave):
 
     # -------------------------------------------------------------------------------- helpers
     def _names_values(self) -> dict:
-        """The compiled system's parameter values: the FMU parameters and the inputs (by symbol name)."""
-        vals = dict(self.fixed)
+        """The compiled system's parameter values now: the FMU parameters (tunable: a value set between
+        steps holds from the next step on) and the inputs, by symbol name."""
+        vals = {v["name"]: self.param_values[v["fmi"]] for v in self.cfg["parameters"]}
         vals.update({v["param"]: self.input_values[v["fmi"]] for v in self.cfg["inputs"]})
         return vals
 

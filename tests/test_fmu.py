@@ -6,6 +6,8 @@
 * models/hps_kinematic.toml with the input driver.tau and the outputs twist_angle, rack over 0.2 s
   against ``hpsnet simulate`` with the same torque;
 * fmpy's validation accepts the modelDescription.xml; the variables are what the CLI was asked for;
+* a parameter tuned between communication steps (fmpy's FMU2Slave driven by hand) against the
+  closed form of the oscillator that changes its stiffness there;
 * bad input: an input or output that does not exist, --out not .fmu -- one line, exit 2, no file.
 
 fmpy runs the FMUs in a child process that ends with ``os._exit``: pythonfmu 0.7.0's library can
@@ -88,6 +90,38 @@ os._exit(0)
 """
 
 
+#: drives an FMU through fmpy's FMU2Slave by hand: torque set at initialisation, K changed between two
+#: communication steps; the time, rotor and rotor.v rows to an .npy, then os._exit
+MANUAL = r"""
+import json, os, sys
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+job = json.load(open(sys.argv[1]))
+md = read_model_description(job["fmu"])
+vr = {v.name: v.valueReference for v in md.modelVariables}
+f = FMU2Slave(guid=md.guid, unzipDirectory=extract(job["fmu"]), modelIdentifier=md.coSimulation.modelIdentifier,
+              instanceName="hpsnet")
+f.instantiate()
+f.setupExperiment(startTime=0.0)
+f.enterInitializationMode()
+f.setReal([vr["drive.tau"]], [job["tau"]])
+f.exitInitializationMode()
+outs = [vr["rotor"], vr["rotor.v"]]
+h, rows = job["step"], [[0.0] + list(f.getReal(outs))]
+for k in range(job["n"]):
+    if k == job["n_switch"]:
+        f.setReal([vr["K"]], [job["K2"]])
+    f.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
+    rows.append([(k + 1) * h] + list(f.getReal(outs)))
+f.terminate()
+f.freeInstance()
+np.save(sys.argv[2], np.array(rows))
+sys.stdout.flush()
+os._exit(0)
+"""
+
+
 def run_fmpy(tmp_path, jobs, cache=None):
     """[{name: array}] per job, from fmpy in a child process (``cache``: its HPSNET_CACHE_DIR, default
     the session's)."""
@@ -113,6 +147,16 @@ def read_csv(path) -> dict:
         header = fh.readline().strip().split(",")
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     return {n: data[:, i] for i, n in enumerate(header)}
+
+
+def free_response(s, theta0, omega0, tau, k, d=D, j=J):
+    """theta(t0 + s) of J theta'' + d theta' + k theta = tau from theta0, omega0 at t0."""
+    wn = math.sqrt(k / j)
+    z = d / (2 * math.sqrt(k * j))
+    wd = wn * math.sqrt(1 - z * z)
+    a = theta0 - tau / k
+    b = (omega0 + z * wn * a) / wd
+    return tau / k + np.exp(-z * wn * s) * (a * np.cos(wd * s) + b * np.sin(wd * s))
 
 
 def closed_form(t, tau, k=K, d=D, j=J):
@@ -179,6 +223,33 @@ def test_rotor_fmu_against_simulate_and_closed_form(rotor_fmu, tmp_path, run_cli
     th = closed_form(rb["time"], 1.5, k=150.0)
     assert np.max(np.abs(rb["rotor"] - th)) <= 1e-5 * 1.5 / 150.0
     assert rb["rotor"][-1] == pytest.approx(1.5 / 150.0, rel=0.05)        # it has settled near tau/k
+
+
+def test_parameter_tuned_between_steps(rotor_fmu, tmp_path):
+    """K is tunable: changed between two communication steps (at t = 0.2 s, 100 -> 400 N m/rad), it holds
+    from the next step on.  Against the closed form: the step response up to 0.2 s, then the free
+    response of the stiffer oscillator from the closed form's own state there."""
+    _, fmu, _ = rotor_fmu
+    md = fmpy.read_model_description(str(fmu))
+    assert {v.name: v for v in md.modelVariables}["K"].variability == "tunable"
+    h, n, n_switch, tau, k2 = 1e-3, 500, 200, 1.5, 400.0
+    spec = tmp_path / "manual.json"
+    spec.write_text(json.dumps({"fmu": str(fmu), "step": h, "n": n, "n_switch": n_switch, "tau": tau, "K2": k2}))
+    res = tmp_path / "manual.npy"
+    proc = subprocess.run([sys.executable, "-c", MANUAL, str(spec), str(res)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows = np.load(res)
+    t, theta = rows[:, 0], rows[:, 1]
+    t1 = n_switch * h
+    before = t <= t1 + 1e-12
+    th1 = closed_form(np.array([t1]), tau)[0]
+    wn, z = math.sqrt(K / J), D / (2 * math.sqrt(K * J))
+    wd = wn * math.sqrt(1 - z * z)
+    om1 = tau / K * wn * wn / wd * math.exp(-z * wn * t1) * math.sin(wd * t1)     # d/dt of the step response
+    want = np.where(before, closed_form(t, tau), free_response(t - t1, th1, om1, tau, k2))
+    assert np.max(np.abs(theta - want)) <= 1e-5 * tau / K
+    # the change is real: with K held, the FMU would follow the softer response
+    assert np.max(np.abs(theta[~before] - closed_form(t[~before], tau))) > 0.2 * tau / K
 
 
 def test_kinematic_fmu_against_simulate(tmp_path, write_model, run_cli, hps_kinematic):
