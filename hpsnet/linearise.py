@@ -168,8 +168,8 @@ def input_map(path, ct, name: str | None = None) -> InputMap:
     vals = {sp.Symbol(k): v for k, v in model.symbols.items()}
     vals[sp.Symbol("t")] = 0
     u = list(sysm.u)
-    xa = sp.sympify(sysm.node_coords[na]).xreplace(vals) if na in sysm.node_coords else sp.Integer(0)
-    xb = sp.sympify(sysm.node_coords[nb]).xreplace(vals) if nb in sysm.node_coords else sp.Integer(0)
+    xa = sp.sympify(sysm.node_coords[na], strict=True).xreplace(vals) if na in sysm.node_coords else sp.Integer(0)
+    xb = sp.sympify(sysm.node_coords[nb], strict=True).xreplace(vals) if nb in sysm.node_coords else sp.Integer(0)
     d = sp.expand(xa - xb)
     g = np.array([float(sp.diff(d, ui)) for ui in u])
     lead = np.array([float(sp.diff(xa, ui)) for ui in u])

@@ -182,7 +182,7 @@ def compile_time(model, sc: Scenario, ts: TimeSymbolic | None = None) -> Compile
         exprs.append(ts.namespace[nme])
     known = set(ts.params) | set(ts.y) | set(ts.z) | {ts.t}
     for nme, e in zip(names, exprs):
-        extra = sp.sympify(e).free_symbols - known
+        extra = sp.sympify(e, strict=True).free_symbols - known
         if extra:
             raise ModelError(f"signal {nme!r} depends on {', '.join(sorted(str(x) for x in extra))}, which is not a state "
                              "(a time derivative or an eliminated quantity)", file=model.file, where=f"signal {nme!r}")

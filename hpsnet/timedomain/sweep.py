@@ -71,7 +71,7 @@ def eval_frequency(expr, ct, pv):
     import sympy as sp
 
     sub = {sp.Symbol(n): float(x) for n, x in zip(ct.params, pv)}
-    return float(sp.sympify(expr).xreplace(sub).evalf())
+    return float(sp.sympify(expr, strict=True).xreplace(sub).evalf())
 
 
 def peak(rows):
