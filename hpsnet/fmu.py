@@ -96,6 +96,19 @@ def _names(value, option: str) -> list[str]:
     return items
 
 
+def _file_entries(obj):
+    """Every non-empty ``file = "..."`` string (a table's CSV) anywhere in a parsed model file."""
+    if isinstance(obj, dict):
+        f = obj.get("file")
+        if isinstance(f, str) and f:
+            yield f
+        for v in obj.values():
+            yield from _file_entries(v)
+    elif isinstance(obj, list):
+        for v in obj:
+            yield from _file_entries(v)
+
+
 def _model_files(top: Path) -> tuple[list[Path], list[Path]]:
     """(the model file and the files it extends, in order; the table files any of them names:
     ``{ file = "..." }``, relative to the file that names it or to the top model's directory)."""
@@ -108,21 +121,11 @@ def _model_files(top: Path) -> tuple[list[Path], list[Path]]:
         files.append(path)
         raw = parse_toml(read_text(path), str(path))
 
-        def walk(obj, base=path.parent):
-            if isinstance(obj, dict):
-                f = obj.get("file")
-                if isinstance(f, str) and f:
-                    for cand in (base / f, top.resolve().parent / f):
-                        if cand.is_file():
-                            tables.append(cand.resolve())
-                            break
-                for v in obj.values():
-                    walk(v)
-            elif isinstance(obj, list):
-                for v in obj:
-                    walk(v)
-
-        walk(raw)
+        for f in _file_entries(raw):
+            for cand in (path.parent / f, top.resolve().parent / f):
+                if cand.is_file():
+                    tables.append(cand.resolve())
+                    break
         ext = (raw.get("model") or {}).get("extends") if isinstance(raw.get("model"), dict) else None
         path = (path.parent / ext).resolve() if isinstance(ext, str) else None
     return files, [t for t in dict.fromkeys(tables) if t not in files]
@@ -146,18 +149,9 @@ def _relocate_absolute(chain: list[Path], files: list[Path], root: Path, mdir: P
             if target is not None:
                 subst[ext] = os.path.relpath(target, dst.parent)
 
-        def walk(obj):
-            if isinstance(obj, dict):
-                v = obj.get("file")
-                if isinstance(v, str) and os.path.isabs(v) and Path(v).resolve() in copies:
-                    subst[v] = os.path.relpath(copies[Path(v).resolve()], top_copy.parent)
-                for x in obj.values():
-                    walk(x)
-            elif isinstance(obj, list):
-                for x in obj:
-                    walk(x)
-
-        walk(raw)
+        for v in _file_entries(raw):
+            if os.path.isabs(v) and Path(v).resolve() in copies:
+                subst[v] = os.path.relpath(copies[Path(v).resolve()], top_copy.parent)
         if not subst:
             continue
         for old, new in subst.items():
