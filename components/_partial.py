@@ -3,7 +3,7 @@
 Like Modelica's partial models (``Modelica.Mechanics.Rotational.Interfaces.PartialCompliant``
 and its translational twin), these classes are not types a model file can name: the
 library lists only classes defined in its public modules, and this module's name starts
-with ``_`` (see :func:`hpsnet.library.available`).  A concrete component subclasses one
+with ``_`` (see :func:`hpsnet.model.library.available`).  A concrete component subclasses one
 of them and only declares its ports (the domain), parameters (names, units, docs),
 summary and docstring; the equations are written here, once, for every domain.
 
@@ -19,11 +19,11 @@ The laws themselves (:func:`spring_damper`, :func:`smoothed_coulomb`) are plain
 functions, so a component whose element is not a two-port of its own (the tyre's twist
 spring to its contact patch, its ground friction) states the same physics with them.
 
-No sympy at module level (see :mod:`hpsnet.component`).
+No sympy at module level (see :mod:`hpsnet.model.component`).
 """
 from typing import ClassVar
 
-from hpsnet.component import Component
+from hpsnet.model.component import Component
 
 
 # -- laws ---------------------------------------------------------------------------

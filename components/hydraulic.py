@@ -13,8 +13,8 @@ Reference: thesis eqs 2.2-2.7 (line impedances), 3.15 (pump), 3.20-3.27
 (valve, cylinder), 5.2-5.16 (frequency-domain hydraulic subsystem); the
 SPEC §6 slips are noted where they matter.
 """
-from hpsnet.component import Component, Option, Param
-from hpsnet.ports import HYD, ROT, TRANS
+from hpsnet.model.component import Component, Option, Param
+from hpsnet.core.ports import HYD, ROT, TRANS
 
 from . import _partial
 

@@ -5,10 +5,10 @@ their flows are the constraint reactions: τ = −N·F, so power is conserved.
 The framework eliminates the constrained node; this is what produces the
 K_P/N², K_P/N, l·K_TR, l²·K_TR entries of the thesis's Table 3.1.
 :class:`VariableRackPinion` is configuration-dependent (φ = G(x), nonlinear): the framework
-eliminates its pinion-side node exactly (see :mod:`hpsnet.mechanics`).
+eliminates its pinion-side node exactly (see :mod:`hpsnet.assembly.mechanics`).
 """
-from hpsnet.component import Component, Param
-from hpsnet.ports import ROT, TRANS
+from hpsnet.model.component import Component, Param
+from hpsnet.core.ports import ROT, TRANS
 
 
 class RackPinion(Component):

@@ -3,8 +3,8 @@
 Spring and Friction declare only ports and parameters: their equations are the
 two-port laws of :mod:`components._partial`, shared with the other mechanical domain.
 """
-from hpsnet.component import Component, Param
-from hpsnet.ports import TRANS
+from hpsnet.model.component import Component, Param
+from hpsnet.core.ports import TRANS
 
 from . import _partial
 

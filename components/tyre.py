@@ -34,8 +34,8 @@ Ground friction, option ``ground``:
   names "friction between the road and tyres" among the causes of shudder
   (ch. 2) but models none of it.  r = 1 is ``"bristle"``.
 """
-from hpsnet.component import Component, Option, Param
-from hpsnet.ports import ROT, TRANS
+from hpsnet.model.component import Component, Option, Param
+from hpsnet.core.ports import ROT, TRANS
 
 from ._partial import smoothed_coulomb, spring_damper
 

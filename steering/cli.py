@@ -1,5 +1,5 @@
 """The steering layer's subcommands and the thesis form's options (registered through
-:mod:`steering.plugin`; see :mod:`hpsnet.plugins`).
+:mod:`hpsnet.steering.plugin`; see :mod:`hpsnet.core.plugins`).
 
     hpsnet valve FILE [--twist-max 3deg] [--points 61] [--family 'NAME=V1,V2,...'] [--plot PATH.png] [--json]
     hpsnet stability FILE [--twist-max 3deg] [--points 31] [--sliding V] [--band F0 F1] [--plot PATH.png] [--json]
@@ -12,7 +12,7 @@ the commands.
 from __future__ import annotations
 
 import sys
-from hpsnet.cli_common import progress_printer as _say
+from hpsnet.cli.common import progress_printer as _say
 
 # --------------------------------------------------------------------------- the thesis form's options
 def form_arguments(parser) -> None:
@@ -27,10 +27,10 @@ def form_arguments(parser) -> None:
 def cmd_coupling(args) -> int:
     import sympy as sp
 
-    from hpsnet.characteristic import default_inputs
-    from hpsnet.cli_common import inputs
-    from hpsnet.model import as_model
-    from hpsnet.report import dump_json
+    from hpsnet.assembly.characteristic import default_inputs
+    from hpsnet.cli.common import inputs
+    from hpsnet.model.model import as_model
+    from hpsnet.core.output import dump_json
 
     from .thesis import form
 
@@ -59,7 +59,7 @@ def cmd_coupling(args) -> int:
 
 # --------------------------------------------------------------------------- valve characteristic
 def cmd_valve(args) -> int:
-    from hpsnet.report import dump_json, table
+    from hpsnet.core.output import dump_json, table
 
     from .valve import SIGNALS_VALVE, plot_valve, valve_characteristic
 
@@ -92,7 +92,7 @@ def cmd_valve(args) -> int:
 
 def _valve_family(args, say) -> int:
     """``hpsnet valve FILE --family 'NAME=V1,V2,...'``: the family of boost curves (thesis Fig 6.11)."""
-    from hpsnet.report import dump_json, table
+    from hpsnet.core.output import dump_json, table
 
     from .valve import plot_family, valve_family
 
@@ -124,8 +124,8 @@ def _valve_family(args, say) -> int:
 
 # --------------------------------------------------------------------------- stability map
 def cmd_stability(args) -> int:
-    from hpsnet.errors import ModelError
-    from hpsnet.report import dump_json, table
+    from hpsnet.core.errors import ModelError
+    from hpsnet.core.output import dump_json, table
 
     from .stability import plot_stability, stability_map
 
@@ -168,7 +168,7 @@ def cmd_stability(args) -> int:
 
 # --------------------------------------------------------------------------- registration
 def register_cli(add, common) -> None:
-    """The plugin hook: ``add`` is the core's subcommand factory, ``common`` :mod:`hpsnet.cli_common`."""
+    """The plugin hook: ``add`` is the core's subcommand factory, ``common`` :mod:`hpsnet.cli.common`."""
     p = add("valve", cmd_valve, "quasi-static valve characteristic: cylinder pressure vs twist, boost curve (Fig 4.15)")
     p.add_argument("--twist-max", default="3deg", help="largest twist (a number in rad or a quantity, default 3deg)")
     p.add_argument("--points", type=int, default=61)

@@ -1,4 +1,4 @@
-"""The ``hpsnet.plugins`` entry point of the steering layer (see :mod:`hpsnet.plugins`).
+"""The ``hpsnet.plugins`` entry point of the steering layer (see :mod:`hpsnet.core.plugins`).
 
 Cheap to import: the forms, baselines and commands import their modules when used.
 """

@@ -1,7 +1,7 @@
 """The stability map of a steering model over the valve twist (``hpsnet stability``).
 
 At static operating points over twists 0..φ_max (at rest, or with the mechanism's rigid-body
-motion sliding at a given speed -- :func:`hpsnet.linearise.static_state`), the eigenvalues of
+motion sliding at a given speed -- :func:`hpsnet.analysis.linearise.static_state`), the eigenvalues of
 the linearised time-domain model; per point the least-damped one with |Im λ|/2π in a band
 (default 5-50 Hz) and the signals of :data:`SIGNALS_STABILITY`.  The twist at which its real
 part crosses zero is the *predicted shudder onset*.
@@ -23,9 +23,9 @@ import math
 
 import numpy as np
 
-from hpsnet.errors import ModelError
-from hpsnet.model import as_model
-from hpsnet.linearise import DEFAULT_BAND
+from hpsnet.core.errors import ModelError
+from hpsnet.model.model import as_model
+from hpsnet.analysis.linearise import DEFAULT_BAND
 
 from .valve import VALVE_INPUT, twist_grid
 
@@ -36,7 +36,7 @@ SIGNALS_STABILITY = ("steering_torque", "cylinder_pressure", "boost_force")
 def stability_map(path, *, twist_max="3deg", points=31, sliding=0.0, band=DEFAULT_BAND, use_cache=True,
                   progress=None, values=None, input_name=VALVE_INPUT) -> dict:
     """max Re(λ) with |Im λ|/2π in ``band`` against twist (0..twist_max), and the zero crossing."""
-    from hpsnet.linearise import band_max, input_map, linearise_state, rigid_mode, static_state, time_problem
+    from hpsnet.analysis.linearise import band_max, input_map, linearise_state, rigid_mode, static_state, time_problem
 
     path = as_model(path)          # loaded once, used twice
     ct, prob = time_problem(path, None, use_cache=use_cache, values=values)
@@ -104,7 +104,7 @@ def stability_map(path, *, twist_max="3deg", points=31, sliding=0.0, band=DEFAUL
 
 def plot_stability(res, path):
     """The stability map: max Re of the eigenvalues in the band, and their frequency, over the twist."""
-    from hpsnet.plots import pyplot, save
+    from hpsnet.outputs.plots import pyplot, save
 
     plt = pyplot()
     pts = [r for r in res["points"] if r["max_re"] is not None]

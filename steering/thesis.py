@@ -16,7 +16,7 @@ with T (eq 5.14) the chain's transfer matrix [P_D; Q_D] = T·[P_U; Q_U] and Z
 its impedance form (eq 5.19): Z11 = T11/T21, Z12 = −det T/T21, Z21 = 1/T21,
 Z22 = −T22/T21.  Nothing here is typed in per layout: the chain is the
 network between the two declared terminal ports with the terminal components
-cut out (:func:`hpsnet.frequency.compile_network` with ``exclude``), and T is
+cut out (:func:`hpsnet.assembly.frequency.compile_network` with ``exclude``), and T is
 obtained at each λ by solving that network for the two inputs (P_U, Q_U) =
 (1, 0) and (0, 1); S1 and S2 come from the linearised cylinder flows and
 forces projected on the DOFs.  The layout file names the terminals::
@@ -61,7 +61,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hpsnet.errors import ModelError
+from hpsnet.core.errors import ModelError
 
 
 @dataclass
@@ -267,11 +267,11 @@ def _port(model, spec, key):
 def thesis_form(path, opts: ThesisOptions | None = None, *, inputs: dict | None = None, use_cache=True) -> ThesisForm:
     """Build the thesis-form provider of a model (file path or loaded Model; its ``[analysis.thesis_form]``
     table) at the operating inputs ``inputs`` (``{name: SI value}``; those the analysed circuit declares)."""
-    from hpsnet import cache
-    from hpsnet.frequency import compile_network
-    from hpsnet.inputs import declared
-    from hpsnet.model import as_model
-    from hpsnet.system import mechanical
+    from hpsnet.core import cache
+    from hpsnet.assembly.frequency import compile_network
+    from hpsnet.model.inputs import declared
+    from hpsnet.model.model import as_model
+    from hpsnet.assembly.system import mechanical
 
     opts = opts or ThesisOptions()
     opts.check()
@@ -292,7 +292,7 @@ def thesis_form(path, opts: ThesisOptions | None = None, *, inputs: dict | None 
     full = model
     red = cfg.get("reduction")
     if red:
-        from hpsnet.model import reduced
+        from hpsnet.model.model import reduced
 
         model = reduced(model, red)
     chain = cache.cached(model, "thesis-chain", lambda: compile_network(model, "hydraulic", exclude=(cU, cD), eliminate=False),
@@ -349,7 +349,7 @@ def _dof_map(model, mech) -> dict:
 # --------------------------------------------------------------------------- the plugin form
 def options_from(options) -> ThesisOptions:
     """ThesisOptions from ``options``: None (defaults), ThesisOptions, a dict of its fields, or the parsed
-    command line (``--s1``, ``--s2``, ``--c1``, ``--no-pu-row``: :func:`steering.cli.form_arguments`)."""
+    command line (``--s1``, ``--s2``, ``--c1``, ``--no-pu-row``: :func:`hpsnet.steering.cli.form_arguments`)."""
     if options is None:
         return ThesisOptions()
     if isinstance(options, ThesisOptions):
@@ -362,7 +362,7 @@ def options_from(options) -> ThesisOptions:
 
 
 def form(model, *, subsystem="coupled", inputs=None, options=None, use_cache=True, reduction=None) -> ThesisForm:
-    """The ``thesis`` form of :func:`hpsnet.characteristic.provider` (``hpsnet roots --form thesis``)."""
+    """The ``thesis`` form of :func:`hpsnet.assembly.characteristic.provider` (``hpsnet roots --form thesis``)."""
     if reduction:
         raise ModelError("the thesis form applies the reduction named in [analysis.thesis_form]; --reduce is for the network form")
     if subsystem == "hydraulic":

@@ -1,7 +1,7 @@
 """The quasi-static valve characteristic of a steering model (``hpsnet valve``; thesis Fig 4.15).
 
 For valve twists φ in [−φ_max, φ_max]: the static operating point of the time-domain model at
-that twist (:func:`hpsnet.linearise.static_state`: mechanism at rest, the cylinder blocked,
+that twist (:func:`hpsnet.analysis.linearise.static_state`: mechanism at rest, the cylinder blocked,
 steady hydraulics), and there the declared signals of the valve characteristic and every
 hydraulic pressure.  The twist is the operating input the valve declares
 (``operating_inputs = {"twist": ("spool", "sleeve")}``); the signals are the model's
@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hpsnet.errors import ModelError
-from hpsnet.model import as_model
+from hpsnet.core.errors import ModelError
+from hpsnet.model.model import as_model
 
 #: the operating input the steering valve declares (spool − sleeve)
 VALVE_INPUT = "twist"
@@ -28,7 +28,7 @@ SIGNALS_VALVE = ("cylinder_pressure", "boost_force", "steering_torque")
 
 def angle(text, where) -> float:
     """An angle from a number (rad) or a quantity (``"3deg"``)."""
-    from hpsnet.units import to_si
+    from hpsnet.core.units import to_si
 
     if isinstance(text, (int, float)):
         return float(text)
@@ -52,7 +52,7 @@ def valve_characteristic(path, *, twist_max="3deg", points=61, use_cache=True, p
                          input_name=VALVE_INPUT) -> dict:
     """Quasi-static valve characteristic: the declared signals and all hydraulic pressures at the
     steady state (cylinder blocked) for twists in [−twist_max, twist_max]."""
-    from hpsnet.linearise import input_map, static_state, time_problem
+    from hpsnet.analysis.linearise import input_map, static_state, time_problem
 
     path = as_model(path)          # loaded once, used twice
     ct, prob = time_problem(path, None, use_cache=use_cache)
@@ -95,7 +95,7 @@ def valve_characteristic(path, *, twist_max="3deg", points=61, use_cache=True, p
 
 def plot_valve(res, path):
     """The quasi-static valve characteristic (thesis Fig 4.15 view) and, when declared, the boost curve."""
-    from hpsnet.plots import pyplot, save
+    from hpsnet.outputs.plots import pyplot, save
 
     plt = pyplot()
     bc = res["boost_curve"]
@@ -144,7 +144,7 @@ def parse_family(text) -> tuple[str, list[str]]:
 def family_value(model, name, text) -> tuple[object, float]:
     """(the value to set, its SI value) for the family member ``text`` of the parameter ``name``:
     a number is SI, anything else a quantity converted with the parameter's unit."""
-    from hpsnet.units import to_si
+    from hpsnet.core.units import to_si
 
     where = f"--family {name}={text}"
     params = model.raw.get("parameters") or {}
@@ -228,7 +228,7 @@ def valve_family(path, family, *, twist_max="3deg", points=61, use_cache=True, p
 def plot_family(res, path):
     """The family of boost curves: cylinder pressure against steering torque, one curve per value
     (thesis Fig 6.11 view, twist >= 0), and the boost force against the torque."""
-    from hpsnet.plots import pyplot, save
+    from hpsnet.outputs.plots import pyplot, save
 
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), squeeze=False)

@@ -3,7 +3,7 @@
     python studies/shudder_verdicts.py robust_rate_0p2.study robust_rate_3.study robust_rate_4.study [--json]
 
 Verdicts (hps_kinematic, 2 s; "level" = median |boost force| over 1-2 s; "envelope" = its 15-30 Hz band envelope,
-hpsnet.postprocess.oscillation_onset; the columns are the study's onset:boost_force metric):
+hpsnet.analysis.postprocess.oscillation_onset; the columns are the study's onset:boost_force metric):
 
 * rate_3 and rate_4 shudder: the envelope reaches 10 % of the level by 2.0 s (reach_s <= 2.0), at 19-25 Hz, from a
   quiet start (its maximum over 0.3-0.5 s below 5 % of the level);

@@ -8,7 +8,7 @@
   ``python -m hpsnet`` process, say -- gives its process its own directory, or derives with
   ``use_cache=False``.  ``cache_dir`` is that directory's path (session scope: module-scoped
   fixtures may depend on it).
-* ``run_cli``: ``hpsnet.cli.main`` in-process, output captured: ``code, out, err = run_cli("check",
+* ``run_cli``: ``hpsnet.cli.app.main`` in-process, output captured: ``code, out, err = run_cli("check",
   path)`` (arguments are converted with ``str``; one list argument works too);
   ``run_cli.json(...)`` asserts exit 0 and parses stdout; ``run_cli.error(...)`` asserts a user
   error (exit 2, ``hpsnet: error:`` on stderr, no traceback) and returns stderr.
@@ -55,14 +55,14 @@ def cache_dir(tmp_path_factory):
 
 # ------------------------------------------------------------------------------ the CLI in-process
 class CliRunner:
-    """``hpsnet.cli.main`` with stdout/stderr captured by ``capsys``."""
+    """``hpsnet.cli.app.main`` with stdout/stderr captured by ``capsys``."""
 
     def __init__(self, capsys):
         self._capsys = capsys
 
     def __call__(self, *argv):
         """(exit code, stdout, stderr) of ``hpsnet ARGV...`` (everything printed since the last read)."""
-        from hpsnet.cli import main
+        from hpsnet.cli.app import main
 
         if len(argv) == 1 and isinstance(argv[0], (list, tuple)):
             argv = tuple(argv[0])

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from hpsnet.cli import main
+from hpsnet.cli.app import main
 
 GOOD = """
 [parameters]

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpsnet import timedomain as td
-from hpsnet.timedomain.initial import state_scales
+from hpsnet.analysis import timedomain as td
+from hpsnet.analysis.timedomain.initial import state_scales
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL = ROOT / "models" / "hps_typical.toml"
@@ -31,7 +31,7 @@ def _states(ct, y0, n, seed):
 
 def test_hand_written_rhs_equals_generated(rate3):
     ct, prob, y0 = rate3
-    from steering.baselines.hand_rhs_hps import make_rhs
+    from hpsnet.steering.baselines.hand_rhs_hps import make_rhs
 
     hand = make_rhs(ct.params, ct.states, prob.p)
     for t, y in _states(ct, y0, 5, 1):

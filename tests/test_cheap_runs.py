@@ -33,9 +33,9 @@ def _stored(cache_root, name):
 
 
 def test_network_derives_dTq_on_first_use_and_caches_it(tmp_path, monkeypatch, hps_hydraulic_demo):
-    from hpsnet.errors import ModelError
-    from hpsnet.frequency import compile_network, network
-    from hpsnet.model import as_model
+    from hpsnet.core.errors import ModelError
+    from hpsnet.assembly.frequency import compile_network, network
+    from hpsnet.model.model import as_model
 
     root = tmp_path / "cache"
     monkeypatch.setenv("HPSNET_CACHE_DIR", str(root))
@@ -81,9 +81,9 @@ class _Recording:
 
 
 def test_continuation_asks_for_the_swept_parameter_once_per_step(hps_hydraulic_demo):
-    from hpsnet.characteristic import provider
-    from hpsnet.eigen import continuation, root_sensitivity
-    from hpsnet.roots import find_roots
+    from hpsnet.assembly.characteristic import provider
+    from hpsnet.analysis.eigen import continuation, root_sensitivity
+    from hpsnet.analysis.roots import find_roots
 
     prov = provider(hps_hydraulic_demo, subsystem="hydraulic")
     res = find_roots(lambda s: prov.T(s), lambda s: prov.dT(s), (-400, 1, 1, 3500), max_roots=50)
@@ -124,7 +124,7 @@ def _modules_after(code: str) -> dict:
 
 def test_warm_roots_imports_neither_sympy_nor_pint(hps_typical):
     args = ["roots", str(hps_typical), "--re", "-200", "1", "--im", "1", "3500", "--json"]
-    mods = _modules_after(f"from hpsnet.cli import main; main({args!r})")
+    mods = _modules_after(f"from hpsnet.cli.app import main; main({args!r})")
     assert mods == {"sympy": False, "pint": False, "scipy.integrate": False}
 
 
@@ -133,7 +133,7 @@ def test_warm_frf_imports_neither_sympy_nor_pint(hps_typical):
     """The exact FRF's forcing column and output row are cached with the model: a warm ``frf``
     neither flattens the model nor imports sympy (it re-derived them on every call)."""
     args = ["frf", str(hps_typical), "--input", "pump.flow", "--output", "cylinder_pressure", "--freq", "200:270:8", "--json"]
-    mods = _modules_after(f"from hpsnet.cli import main; main({args!r})")
+    mods = _modules_after(f"from hpsnet.cli.app import main; main({args!r})")
     assert mods == {"sympy": False, "pint": False, "scipy.integrate": False}
 
 
@@ -166,11 +166,11 @@ sample_rate = 2000
 
 
 def test_rodas4_does_not_import_scipy_integrate(write_model):
-    from hpsnet.timedomain import simulate
+    from hpsnet.analysis.timedomain import simulate
 
     p = write_model(TINY)
     assert simulate(p, "run").stats["method"] == "Rodas"             # the fast path, not the scipy solvers
-    mods = _modules_after(f"from hpsnet.timedomain import simulate; simulate({str(p)!r}, 'run')")
+    mods = _modules_after(f"from hpsnet.analysis.timedomain import simulate; simulate({str(p)!r}, 'run')")
     assert not mods["scipy.integrate"] and not mods["sympy"] and not mods["pint"]
 
 
@@ -185,7 +185,7 @@ def test_warm_run_does_not_recompile_the_generated_code(write_model, tmp_path):
             n[0] += str(filename).startswith("<hpsnet-generated")
             return real(source, filename, *a, **k)
         builtins.compile = counting
-        from hpsnet.timedomain import simulate
+        from hpsnet.analysis.timedomain import simulate
         simulate({str(p)!r}, "run")
         print(n[0])
     """)
@@ -199,7 +199,7 @@ def test_warm_run_does_not_recompile_the_generated_code(write_model, tmp_path):
 
 
 def test_csv_is_what_savetxt_writes():
-    from hpsnet.timedomain.result import Result
+    from hpsnet.analysis.timedomain.result import Result
 
     rng = np.random.default_rng(3)
     n = 5000                                                          # a few blocks of rows and a short last one

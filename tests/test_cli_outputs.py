@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpsnet.cli import main
+from hpsnet.cli.app import main
 
 ROOT = Path(__file__).parents[1]
 MODEL = ROOT / "models" / "hps_typical.toml"

@@ -1,4 +1,4 @@
-"""hpsnet.expr: the expression language of model files -- no code runs when a model is read.
+"""hpsnet.core.expr: the expression language of model files -- no code runs when a model is read.
 
 * a corpus of hostile expressions (code execution through __import__/eval/exec/open/getattr,
   attribute chains to object.__subclasses__, f-strings, lambdas, comprehensions, keywords,
@@ -35,8 +35,8 @@ import sympy as sp
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hpsnet import expr
-from hpsnet.errors import ModelError
+from hpsnet.core import expr
+from hpsnet.core.errors import ModelError
 
 ROOT = Path(__file__).resolve().parents[1]
 T = sp.Symbol("t")
@@ -348,7 +348,7 @@ _BAD_CODE = re.compile(r"\b(re|im|Derivative|Heaviside|DiracDelta|Abs|sign|Subs)
 
 
 def _compiled(e, d, scalar):
-    from hpsnet.codegen import compile_source, generate
+    from hpsnet.assembly.codegen import compile_source, generate
 
     src = generate("f", [], [sp.Matrix([[e, d]])], extra_args=(T,), scalar=scalar,
                    vectorised=None if scalar else "t")
@@ -377,7 +377,7 @@ def test_function_values_and_derivatives(text, ref):
     np.testing.assert_allclose(out[:, 0, 0], ref(POINTS), rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(out[:, 0, 1], fd, rtol=1e-5, atol=1e-5)
     # the time-domain kernel generator
-    from hpsnet.codegen import compile_source, generate_kernel
+    from hpsnet.assembly.codegen import compile_source, generate_kernel
 
     src = generate_kernel("k", [], [T], [[e, d]])
     assert not _BAD_CODE.search(src), src
@@ -489,7 +489,7 @@ def test_functions_are_documented():
 
 # =========================================================================== the former parser
 def _former_parse(text: str, allowed: dict):
-    """hpsnet.mechanics._parse_expression as it was (sympy parse_expr, which eval()s): run only on
+    """hpsnet.assembly.mechanics._parse_expression as it was (sympy parse_expr, which eval()s): run only on
     the repository's own model expressions."""
     from sympy.parsing.sympy_parser import parse_expr, standard_transformations
 
@@ -505,7 +505,7 @@ def _former_parse(text: str, allowed: dict):
 
 
 def _former_signal(text: str, names: set):
-    """hpsnet.timedomain.parse_signal as it was: dotted names replaced by placeholders first."""
+    """hpsnet.analysis.timedomain.parse_signal as it was: dotted names replaced by placeholders first."""
     dotted = re.compile(r"(?<![\w.])([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)+)")
     holders = {}
     t2 = dotted.sub(lambda m: holders.setdefault(m.group(1), f"__n{len(holders)}"), text)
@@ -515,7 +515,7 @@ def _former_signal(text: str, names: set):
 
 
 def _model_expressions() -> list[str]:
-    from hpsnet.library import resolve
+    from hpsnet.model.library import resolve
 
     found = set()
 
@@ -681,7 +681,7 @@ def test_pint_evaluator_has_no_eval():
 def test_to_si_runs_no_code(text, tmp_path):
     """Unguarded pint: no code runs; it rejects these or (brackets, quotes: its tokenizer drops them)
     returns a number -- which the guard refuses."""
-    from hpsnet.units import to_si
+    from hpsnet.core.units import to_si
 
     marker = tmp_path / "pwned"
     text = text.replace("MARKER", str(marker))
@@ -751,8 +751,8 @@ def test_quantity_guard_rejects(text, word):
 
 _TO_SI_PROBE = r"""
 import json, sys
-from hpsnet.units import to_si
-from hpsnet.errors import ModelError
+from hpsnet.core.units import to_si
+from hpsnet.core.errors import ModelError
 out = []
 for text in json.loads(sys.stdin.read()):
     try:
@@ -766,25 +766,21 @@ print(json.dumps(out))
 
 
 def test_to_si_is_bounded_and_finite():
-    """Through hpsnet.units.to_si: pint alone hangs on these ('9**9**9 m' is an exact integer power,
+    """Through hpsnet.core.units.to_si: pint alone hangs on these ('9**9**9 m' is an exact integer power,
     a 10**6-digit number meets a quadratic regular expression) or returns inf/nan or raises
-    OverflowError.  units.to_si must call expr.check_quantity_text first and reject non-finite
-    results; until it does this test is an expected failure."""
-    guarded = "check_quantity_text" in (ROOT / "hpsnet" / "units.py").read_text()
-    texts = ["10**400 m", "1e400 m", "inf m", "nan m", "-inf m"]
-    if guarded:                          # unguarded, these would only burn CPU until the timeout
-        texts += ["9**9**9 m", "1" * 10 ** 6 + " m", "(2**999)**999 m"]
+    OverflowError.  units.to_si calls expr.check_quantity_text first and rejects non-finite results:
+    every text is a ModelError, in a subprocess with a timeout (a hang fails the test, never waits)."""
+    texts = ["10**400 m", "1e400 m", "inf m", "nan m", "-inf m",
+             "9**9**9 m", "1" * 10 ** 6 + " m", "(2**999)**999 m"]
     env = dict(os.environ)
     try:
         proc = subprocess.run([sys.executable, "-c", _TO_SI_PROBE], input=json.dumps(texts), capture_output=True,
                               text=True, timeout=20, env=env, cwd=str(ROOT))
-        results = json.loads(proc.stdout) if proc.returncode == 0 else None
+        results = json.loads(proc.stdout) if proc.returncode == 0 else proc.stderr[-2000:]
     except subprocess.TimeoutExpired:
-        results = None
-    ok = results is not None and all(r[0] == "ModelError" for r in results)
-    if not ok and not guarded:
-        pytest.xfail(f"hpsnet.units.to_si is not guarded yet: {results if results else 'timed out'}")
-    assert ok, results
+        results = "timed out after 20 s (to_si is not bounded)"
+    assert isinstance(results, list) and len(results) == len(texts), results
+    assert all(r[0] == "ModelError" for r in results), results
 
 
 @st.composite
@@ -809,7 +805,7 @@ def _valid(draw, depth=0):
 def test_fuzz_valid_expressions_differentiate_and_print(text):
     """Inside the grammar: a sympy expression (or a ModelError for a numeric problem: 0**-1,
     log(-1), ramp(2, 1), a pole), whose derivatives print to numpy and math code without re/im."""
-    from hpsnet.codegen import generate, generate_kernel
+    from hpsnet.assembly.codegen import generate, generate_kernel
 
     with deadline(60):
         try:
@@ -828,7 +824,7 @@ def test_fuzz_valid_expressions_differentiate_and_print(text):
         for src in (vec, generate("f", syms, [out], extra_args=(T,), scalar=True),
                     generate_kernel("k", syms, [T], [list(out)])):
             assert not _BAD_CODE.search(src), src
-        from hpsnet.codegen import compile_source
+        from hpsnet.assembly.codegen import compile_source
 
         scalar = compile_source(generate("f", syms, [out], extra_args=(T,), scalar=True), "f")
         for x in POINTS:                           # nan/inf/domain errors are the expression's business
@@ -849,7 +845,7 @@ def test_vectorised_code_with_parameter_only_conditions():
     """A nested min/max/abs/clip/step with parameters folds into conditions mixing t-dependent and
     parameter-only comparisons: the vectorised numpy code prints And/Or pairwise, so an array
     condition and a scalar one combine (sympy's logical_and.reduce stacked them and failed)."""
-    from hpsnet.codegen import compile_source, generate
+    from hpsnet.assembly.codegen import compile_source, generate
 
     K, A = NS["K"], NS["cylinder.A"]
     e = expr.parse("max(min(t, K), cylinder.A)", NS, where="x")

@@ -11,7 +11,7 @@ import textwrap
 
 import pytest
 
-from hpsnet.cli import main
+from hpsnet.cli.app import main
 
 from test_expr import HOSTILE
 

@@ -318,7 +318,7 @@ def test_fmu_resources_are_self_contained(tmp_path, run_cli):
     the copied base, and the FMU's wrapper loads with the user's files gone."""
     import shutil
 
-    from hpsnet.model import load
+    from hpsnet.model.model import load
 
     (tmp_path / "lib").mkdir()
     (tmp_path / "proj").mkdir()
@@ -341,7 +341,7 @@ def test_fmu_resources_are_self_contained(tmp_path, run_cli):
 
 
 def test_fmu_names_and_mapping():
-    from hpsnet.fmu import fmi_name
+    from hpsnet.outputs.fmu import fmi_name
 
     assert fmi_name("rack.v") == "rack.v"
     assert fmi_name("tyre_L.patch.v") == "tyre_L.patch.v"

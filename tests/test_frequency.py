@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpsnet.frequency import network
-from hpsnet.operating import operating_point
-from hpsnet.roots import find_roots
+from hpsnet.assembly.frequency import network
+from hpsnet.assembly.operating import operating_point
+from hpsnet.analysis.roots import find_roots
 
 RHO, BETA, NU = 816.0, 1.613e9, 7e-6
 FLUID = f"""

@@ -1,4 +1,4 @@
-"""Frequency responses (``hpsnet frf``, :mod:`hpsnet.frf`) and the state space of the linearised model
+"""Frequency responses (``hpsnet frf``, :mod:`hpsnet.analysis.frf`) and the state space of the linearised model
 (``Linearisation.to_control()``, ``hpsnet linearise --export``), against independent references:
 
 * a mass-spring-damper against its closed form (exact network form and --lumped, <= 1e-9);
@@ -139,7 +139,7 @@ def rel(a, b):
 
 # ------------------------------------------------------------------------- closed forms
 def test_msd_against_closed_form(msd):
-    from hpsnet.frf import frf
+    from hpsnet.analysis.frf import frf
 
     f = np.geomspace(0.5, 50, 41)
     ref = msd_closed_form(f)
@@ -155,7 +155,7 @@ def test_msd_against_closed_form(msd):
 
 
 def test_pipe_line_against_transfer_matrix(tpv):
-    from hpsnet.frf import frf
+    from hpsnet.analysis.frf import frf
 
     f = np.geomspace(1.0, 3000.0, 60)
     res = frf(tpv, "pump.flow", "volume_pressure", f)
@@ -171,7 +171,7 @@ def test_pipe_line_against_transfer_matrix(tpv):
 # ------------------------------------------------------------------------- state space / python-control
 def test_to_control_against_linearise_and_frf_lumped(msd, run_cli):
     control = pytest.importorskip("control")
-    from hpsnet.linearise import linearise
+    from hpsnet.analysis.linearise import linearise
 
     lin = linearise(msd, "hold", at=0.02)
     sys = lin.to_control()
@@ -194,8 +194,8 @@ def test_to_control_against_linearise_and_frf_lumped(msd, run_cli):
 
 def test_to_control_hydraulic_line(tpv):
     control = pytest.importorskip("control")
-    from hpsnet.frf import frf
-    from hpsnet.linearise import linearise
+    from hpsnet.analysis.frf import frf
+    from hpsnet.analysis.linearise import linearise
 
     lin = linearise(tpv, inputs=["pump.flow"])
     sys = lin.to_control()
@@ -309,8 +309,8 @@ def test_coupled_network_against_lumped_lines(tmp_path):
     massless node)."""
     from pathlib import Path
 
-    from hpsnet.frf import frf
-    from hpsnet.linearise import linearise
+    from hpsnet.analysis.frf import frf
+    from hpsnet.analysis.linearise import linearise
 
     txt = (Path(__file__).resolve().parents[1] / "models" / "hps_hydraulic_demo.toml").read_text()
     txt = txt.replace('ports = ["steering_wheel.flange", "torsion_bar.a", "valve.spool"]',

@@ -7,7 +7,7 @@ models/hps_hydraulic_demo.toml) mutated 1-3 times: keys deleted or renamed, valu
 wrong types, random text and unicode, non-finite and huge numbers, tables nested in random places,
 connections duplicated, or the TOML text itself damaged.  ``check``, ``modal``, ``roots`` (a small
 window) and ``simulate`` (0.01 s at 200 Hz, ``--out`` in the case's out directory) run on each
-through :func:`hpsnet.cli.main` in-process, the case's directory as the working directory.
+through :func:`hpsnet.cli.app.main` in-process, the case's directory as the working directory.
 
 The default suite runs ``N_DEFAULT`` cases (derandomised: the same cases every run), the slow
 suite ``N_SLOW``.  Each test prints its counts (cases, command runs, exit codes, tracebacks = 0).
@@ -257,7 +257,7 @@ INTERESTING = [
     "2e5 N/m", "95 N*m/rad", "1200 rpm", "7e-6 m^2/s", "flow", "pressure", "steady", "rest", "Rodas", "BDF", "ü", "𝔘𝔫𝔦",
     "\u202e", "\x00", "\t", "\n", "日本", "[", "]", "{", "'", '"', "\\", "../../etc/passwd", "/dev/null", "model.toml",
     "1 kg 2 m", "1e-4 kg*m^2*rad", "10 %", "5 percent", "1 + 1", "2 ** 8", "(", "1 kg *", "- - 1", "°", "1 °C",
-    # expressions, hostile ones too (hpsnet.expr refuses them; the corpus is tests/test_expr.py)
+    # expressions, hostile ones too (hpsnet.core.expr refuses them; the corpus is tests/test_expr.py)
     "I", "E", "S", "N", "oo", "zoo", "pi", "sqrt(-1)", "1/0", "t/0", "log(0)", "Abs(t-0.005)", "abs(t - 0.005)", "sign(t)",
     "floor(t)", "foo(t)", "min(t, 1)", "max(t)", "clip(t, 1, 0)", "exp(exp(1000))", "9**9**9", "t**-1", "lambda: 1",
     "__import__('os').getcwd()", "open('x', 'w')", "t.real", "t[0]", "'t'", "wheel.v", "rack.v", "pump.out",
@@ -405,7 +405,7 @@ class Tally:
 
 
 def run_case(text: str, tally: Tally) -> None:
-    from hpsnet.cli import main
+    from hpsnet.cli.app import main
 
     with tempfile.TemporaryDirectory(prefix="hpsnet-fuzz-") as d:
         d = Path(d)

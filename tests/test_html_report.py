@@ -153,7 +153,7 @@ class _Refs(HTMLParser):
 @pytest.fixture(scope="module")
 def small_report(tmp_path_factory, cache_dir):
     """(model path, html path, JSON of the command) of the small model's report with its scenario."""
-    from hpsnet.cli import main
+    from hpsnet.cli.app import main
 
     d = tmp_path_factory.mktemp("report")
     model = d / "small.toml"
@@ -181,7 +181,7 @@ def test_sections_and_statuses(small_report):
     assert res["bytes"] == len(text.encode("utf-8"))
     for title in ("Model summary", "Modal analysis", "Certified roots", "Time-domain scenarios", "Frequency response"):
         assert f"{title}" in text
-    # plots embedded: the mode shapes, the |det| map, the scenario, and the FRF when hpsnet.frf exists
+    # plots embedded: the mode shapes, the |det| map, the scenario, and the FRF when hpsnet.analysis.frf exists
     n_img = len(re.findall(r"<img ", text))
     assert n_img == 4
 

@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from components.hydraulic import Cylinder, Pipe, equivalent_bulk_modulus
-from hpsnet.codegen import compile_source, generate
-from hpsnet.component import Equations
-from hpsnet.errors import ModelError
-from hpsnet.model import load
-from hpsnet.operating import operating_point
+from hpsnet.components.hydraulic import Cylinder, Pipe, equivalent_bulk_modulus
+from hpsnet.assembly.codegen import compile_source, generate
+from hpsnet.model.component import Equations
+from hpsnet.core.errors import ModelError
+from hpsnet.model.model import load
+from hpsnet.assembly.operating import operating_point
 
 RHO, BETA, NU = 816.0, 1.613e9, 7e-6
 E_STEEL = 2.1e11

@@ -261,16 +261,60 @@ def test_own_modules_imported_plainly(hpsnet_scan):
         + "\n".join(f"  {g}" for g in guarded))
 
 
+#: the layer folders of hpsnet, lowest first; a module may import from its own layer and the ones below
+LAYERS = ("core", "model", "assembly", "analysis", "outputs", "cli")
+#: modules above every layer: the package itself (the public API) and ``python -m hpsnet``
+FACADE = ("hpsnet", "hpsnet.__main__")
+
+
+def layer_of(module: str) -> int:
+    """The rank of a module's layer (its first folder under hpsnet/); the facade is above them all."""
+    if module in FACADE:
+        return len(LAYERS)
+    return LAYERS.index(module.split(".")[1])
+
+
+def layer_name(module: str) -> str:
+    return "facade" if module in FACADE else LAYERS[layer_of(module)]
+
+
+def upward_imports(graph: nx.DiGraph) -> list[str]:
+    """Every edge from a module to one in a higher layer (the facade included), with the line that makes it."""
+    return sorted(f"{a} ({layer_name(a)}) -> {b} ({layer_name(b)}): {graph.edges[a, b]['where']}"
+                  for a, b in graph.edges if layer_of(a) < layer_of(b))
+
+
+def test_every_module_is_in_a_layer_folder(hpsnet_scan):
+    graph = hpsnet_scan[0]
+    stray = sorted(m for m in graph.nodes if m not in FACADE and m.split(".")[1] not in LAYERS)
+    assert not stray, f"modules outside the layer folders {LAYERS}: {stray}"
+
+
+def test_no_module_imports_from_a_higher_layer(hpsnet_scan):
+    up = upward_imports(hpsnet_scan[0])
+    assert not up, f"{len(up)} import(s) from a lower layer to a higher one:\n" + "\n".join(f"  {u}" for u in up)
+
+
+def test_layer_check_sees_an_upward_import():
+    graph, *_ = _fake({"hpsnet.__init__": "from .cli import app\n",
+                       "hpsnet.cli.__init__": "", "hpsnet.cli.app": "from ..core import errors\n",
+                       "hpsnet.core.__init__": "", "hpsnet.core.errors": "from ..model import m\n",
+                       "hpsnet.model.__init__": "", "hpsnet.model.m": "import hpsnet\n"})
+    assert upward_imports(graph) == [
+        "hpsnet.core.errors (core) -> hpsnet.model.m (model): hpsnet/core/errors.py:1",
+        "hpsnet.model.m (model) -> hpsnet (facade): hpsnet/model/m.py:1"]
+
+
 # --------------------------------------------------------------------------- the checker itself
 def test_scan_sees_the_package(hpsnet_scan):
     """The graph is not vacuous: top-level, function-level and relative imports are all edges."""
     graph = hpsnet_scan[0]
-    for a, b in [("hpsnet.cli", "hpsnet.cli_freq"),          # top level
-                 ("hpsnet.cli", "hpsnet.modal"),             # inside a command function
-                 ("hpsnet.cli_freq", "hpsnet.roots"),        # a package: its __init__
-                 ("hpsnet.roots", "hpsnet.roots.search"),    # from a package's __init__
-                 ("hpsnet.roots.search", "hpsnet.roots.polish"),
-                 ("hpsnet.roots.result", "hpsnet.errors")]:  # two levels up (from ..errors)
+    for a, b in [("hpsnet.cli.app", "hpsnet.cli.freq"),                           # top level
+                 ("hpsnet.cli.app", "hpsnet.analysis.modal"),                     # inside a command function
+                 ("hpsnet.analysis.study.analyses", "hpsnet.analysis.roots"),     # a package: its __init__
+                 ("hpsnet.analysis.roots", "hpsnet.analysis.roots.search"),       # from a package's __init__
+                 ("hpsnet.analysis.roots.search", "hpsnet.analysis.roots.polish"),
+                 ("hpsnet.analysis.timedomain.scenario", "hpsnet.core.errors")]:  # across layers
         assert graph.has_edge(a, b), (a, b)
 
 

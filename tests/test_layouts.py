@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from hpsnet.errors import ModelError
-from hpsnet.mechanics import assemble
-from hpsnet.modal import analyse
-from hpsnet.model import load
-from hpsnet.system import mechanical
+from hpsnet.core.errors import ModelError
+from hpsnet.assembly.mechanics import assemble
+from hpsnet.analysis.modal import analyse
+from hpsnet.model.model import load
+from hpsnet.assembly.system import mechanical
 
 
 def both(path):
@@ -507,7 +507,7 @@ def test_speed_source_prescribes_its_node(write_model):
 
 
 def test_sources_alone_validate_via_check(write_model, capsys):
-    from hpsnet.cli import main
+    from hpsnet.cli.app import main
 
     p = write_model(base_text(tyre_extra='T_ground = "40 N*m"', extra=EXTRA,
                               a_extra=', "rfric.a", "driver.flange"', b_extra=', "rfric.b"',

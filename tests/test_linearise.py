@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpsnet import linearise as L
+from hpsnet.analysis import linearise as L
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "models" / "hps_hydraulic_demo.toml"
@@ -60,8 +60,8 @@ def test_modes_and_band_max_of_a_known_matrix():
 def test_linearised_eigenvalues_match_network_roots_finely_segmented(tmp_path):
     """demo model, pipes in 24 segments: eigenvalues of the time-domain Jacobian at a static point
     equal the certified roots of the exact (distributed-pipe) network form to < 1 %."""
-    from hpsnet.cli_freq import search
-    from hpsnet.frequency import network
+    from hpsnet.analysis.roots.window import search
+    from hpsnet.assembly.frequency import network
 
     txt = re.sub(r'(type = "hydraulic.Pipe"\n)', r'\1n_segments = 24\n', DEMO.read_text())
     p = tmp_path / "demo24.toml"

@@ -8,10 +8,11 @@ import textwrap
 import numpy as np
 import pytest
 
-from hpsnet import ModelError, cache
-from hpsnet.flatten import flatten
-from hpsnet.model import load
-from hpsnet.system import mechanical
+from hpsnet import ModelError
+from hpsnet.core import cache
+from hpsnet.assembly.flatten import flatten
+from hpsnet.model.model import load
+from hpsnet.assembly.system import mechanical
 
 TWO = """
 [parameters]
@@ -119,7 +120,7 @@ def test_flattening_runs_each_component_once_per_context(two, monkeypatch):
     fl.context("time")
     fl.context("linear")
     assert calls == ["bar", "post", "bar", "post"]
-    from hpsnet.mechanics import assemble
+    from hpsnet.assembly.mechanics import assemble
 
     assemble(two)
     assemble(two)
@@ -132,8 +133,8 @@ def test_cache_key_covers_user_libraries(tmp_path, monkeypatch):
     lib.mkdir()
     (lib / "__init__.py").write_text("")
     src = textwrap.dedent('''
-        from hpsnet.component import Component, Param
-        from hpsnet.ports import ROT
+        from hpsnet.model.component import Component, Param
+        from hpsnet.core.ports import ROT
 
         class Stiff(Component):
             ports = {"a": ROT, "b": ROT}
@@ -157,7 +158,7 @@ def test_cache_key_covers_user_libraries(tmp_path, monkeypatch):
     for name in list(sys.modules):
         if name.startswith("userlib_kv"):
             del sys.modules[name]
-    from hpsnet import library
+    from hpsnet.model import library
 
     library._module.cache_clear()
     cache.code_version.cache_clear()

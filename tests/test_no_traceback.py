@@ -5,8 +5,8 @@
   a source's number, the scenario's numbers, ``--t-end``; magnitudes outside 1e-200..1e200 (SI)
   likewise; a modal problem whose values span more than double precision resolves is an
   AnalysisError, never a rigid 0 Hz mode;
-* outputs: one writer (:func:`hpsnet.report.atomic_write`) and one check before any work
-  (:func:`hpsnet.report.check_output`): unwritable places, a file as the directory, an existing
+* outputs: one writer (:func:`hpsnet.core.output.atomic_write`) and one check before any work
+  (:func:`hpsnet.core.output.check_output`): unwritable places, a file as the directory, an existing
   directory, an unknown format are one-line errors (exit 2) with nothing left behind; files get
   the user's umask; plot panels are checked before the run; the output grid is bounded;
 * a scenario ``set`` of a named parameter is bounds-checked;
@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpsnet.errors import AnalysisError, ModelError
+from hpsnet.core.errors import AnalysisError, ModelError
 
 MECH = """
 [model]
@@ -190,7 +190,7 @@ def test_values_too_far_apart_for_the_modal_analysis_are_an_analysis_error(write
     p = write_model(_with(_with(MECH, "J = 1e-4", "J = 1e-20"), 'k = "100 N*m/rad"', 'k = "1e20 N*m/rad"'))
     line = one_line_error(run_cli, "modal", p)
     assert "span too many decades for a double-precision modal analysis" in line
-    from hpsnet.modal import analyse
+    from hpsnet.analysis.modal import analyse
 
     M = np.diag([0.03, 1e-20])
     K = np.array([[95.0, -95.0], [-95.0, 95.0 + 1e20]])
@@ -286,7 +286,7 @@ def test_study_out_must_be_a_directory(run_cli, tmp_path, mech):
 
 
 def test_atomic_write_turns_os_errors_into_one_line(tmp_path):
-    from hpsnet.report import atomic_write
+    from hpsnet.core.output import atomic_write
 
     with pytest.raises(ModelError, match="cannot write") as exc:
         atomic_write(str(tmp_path), "x")
@@ -346,8 +346,8 @@ def test_sample_rate_option(mech, run_cli):
 
 
 def test_check_grid_counts_states_and_signals(mech):
-    from hpsnet.timedomain import compiled
-    from hpsnet.timedomain.integrate import GRID_LIMIT_BYTES, check_grid
+    from hpsnet.analysis.timedomain import compiled
+    from hpsnet.analysis.timedomain.integrate import GRID_LIMIT_BYTES, check_grid
 
     ct = compiled(mech, "run")
     assert check_grid(ct, ct.scenario) == 12            # 0.02 s at 500 Hz, and the end point
@@ -397,7 +397,7 @@ def test_equations_and_check_json(mech, run_cli):
 
 def test_every_subcommand_accepts_json():
     """Every subcommand in `hpsnet --help` (the plugins' too) takes --json."""
-    from hpsnet.cli import build_parser
+    from hpsnet.cli.app import build_parser
 
     ap = build_parser()
     sub = next(a for a in ap._actions if a.dest == "command")
@@ -423,7 +423,7 @@ def test_negative_numbers_in_any_notation(write_model, run_cli, notation):
 
 
 def test_negative_number_is_not_read_as_an_option():
-    from hpsnet.cli import _protect_negative_numbers, _unprotect, build_parser
+    from hpsnet.cli.app import _protect_negative_numbers, _unprotect, build_parser
 
     argv, prot = _protect_negative_numbers(["roots", "m.toml", "--re", "-1e9", "1", "--im", "-inf", "1e3",
                                             "--input", "twist=-0.5deg", "--twist", "-1deg"])
@@ -491,9 +491,7 @@ def test_tau_nan_is_named(write_model, run_cli):
     """`tau = "nan"` reported "the model has no inertia" (the old parser's nan poisoned the node);
     the expression language refuses it naming the parameter."""
     line = _tau_nan_message(run_cli, write_model)
-    if "inertia" in line and "'tau'" not in line:
-        pytest.xfail("waits for the expression language switch (hpsnet.expr.parse in the callers)")
-    assert "'tau'" in line and "inertia" not in line
+    assert "'tau'" in line and "inertia" not in line, line
 
 
 def test_numpy_warnings_never_precede_the_error(write_model, run_cli):

@@ -16,14 +16,14 @@ from pathlib import Path
 
 import pytest
 
-from hpsnet import plugins
-from hpsnet.errors import ModelError
+from hpsnet.core import plugins
+from hpsnet.core.errors import ModelError
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "models" / "hps_hydraulic_demo.toml"
 
 PARTS = '''
-from components.translational import Spring
+from hpsnet.components.translational import Spring
 
 
 class SensedSpring(Spring):
@@ -91,7 +91,7 @@ def test_registry_lists_the_steering_layer():
 def test_benchmark_baselines_are_found_by_key(hps_typical):
     import numpy as np
 
-    from hpsnet.system import mechanical
+    from hpsnet.assembly.system import mechanical
 
     cm = mechanical(hps_typical)
     build = plugins.baseline("matrices", cm.names)
@@ -102,7 +102,7 @@ def test_benchmark_baselines_are_found_by_key(hps_typical):
 
 
 def test_plugin_commands_and_form_choices():
-    from hpsnet.cli import build_parser
+    from hpsnet.cli.app import build_parser
 
     def commands(ap):
         sub = next(a for a in ap._actions if a.dest == "command")
@@ -125,7 +125,8 @@ def test_the_core_never_names_the_steering_layer():
                 names = [node.module or ""]
             else:
                 continue
-            assert not any(n == "steering" or n.startswith("steering.") for n in names), f"{path}:{node.lineno}"
+            assert not any(n in ("steering", "hpsnet.steering") or n.startswith(("steering.", "hpsnet.steering."))
+                           for n in names), f"{path}:{node.lineno}"
 
 
 def test_a_broken_plugin_is_an_error_naming_it(fresh_plugins, monkeypatch, run_cli):
@@ -143,14 +144,14 @@ def test_a_broken_plugin_is_an_error_naming_it(fresh_plugins, monkeypatch, run_c
 
 def test_two_plugins_defining_one_form_is_an_error(fresh_plugins, monkeypatch):
     ep = plugins.discover()
-    twin = EntryPoint("twin", "steering.plugin", plugins.GROUP)
+    twin = EntryPoint("twin", "hpsnet.steering.plugin", plugins.GROUP)
     monkeypatch.setattr(plugins, "discover", lambda: list(ep) + [twin])
     with pytest.raises(plugins.PluginError, match="both define the form 'thesis'"):
         plugins.forms()
 
 
 def test_unknown_form_lists_the_forms():
-    from hpsnet.characteristic import provider
+    from hpsnet.assembly.characteristic import provider
 
     with pytest.raises(ModelError, match="unknown form 'nope'; forms: network, thesis"):
         provider(DEMO, form="nope")
@@ -158,9 +159,9 @@ def test_unknown_form_lists_the_forms():
 
 # ------------------------------------------------------------------------ operating inputs
 def test_input_unit_comes_from_the_port_kind(testlib, write_model):
-    from hpsnet.characteristic import default_inputs
-    from hpsnet.inputs import declared, resolve
-    from hpsnet.model import load
+    from hpsnet.assembly.characteristic import default_inputs
+    from hpsnet.model.inputs import declared, resolve
+    from hpsnet.model.model import load
 
     path = write_model(SPRING_MODEL)
     m = load(path)
@@ -174,8 +175,8 @@ def test_input_unit_comes_from_the_port_kind(testlib, write_model):
 
 
 def test_rotational_input_reads_angles(hps_typical):
-    from hpsnet.inputs import declared, resolve
-    from hpsnet.model import load
+    from hpsnet.model.inputs import declared, resolve
+    from hpsnet.model.model import load
 
     m = load(hps_typical)
     assert declared(m)["twist"].unit == "rad"
@@ -183,7 +184,7 @@ def test_rotational_input_reads_angles(hps_typical):
 
 
 def test_unknown_operating_point_entry_is_rejected_by_name(write_model, run_cli):
-    from hpsnet.characteristic import default_inputs, provider
+    from hpsnet.assembly.characteristic import default_inputs, provider
 
     path = write_model(f'[model]\nextends = "{DEMO.as_posix()}"\n\n[analysis.operating_point]\ntwist = "0 rad"\nspeed = "3 m/s"\n')
     with pytest.raises(ModelError, match=r"unknown operating input 'speed'.*declare: twist") as exc:
@@ -198,8 +199,8 @@ def test_unknown_operating_point_entry_is_rejected_by_name(write_model, run_cli)
 
 
 def test_single_input_is_found_or_named(testlib, write_model, hps_typical):
-    from hpsnet.inputs import single
-    from hpsnet.model import load
+    from hpsnet.model.inputs import single
+    from hpsnet.model.model import load
 
     assert single(load(write_model(SPRING_MODEL))).name == "x"
     assert single(load(hps_typical)).name == "twist"
@@ -215,7 +216,7 @@ def test_single_input_is_found_or_named(testlib, write_model, hps_typical):
 
 
 def test_twist_is_shorthand_for_input():
-    from hpsnet.cli import build_parser
+    from hpsnet.cli.app import build_parser
 
     ap = build_parser()
     base = ["roots", str(DEMO), "--re", "-1", "1", "--im", "1", "2"]

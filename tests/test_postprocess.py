@@ -1,4 +1,4 @@
-"""Post-processing on synthetic signals with known answers (hpsnet.postprocess)."""
+"""Post-processing on synthetic signals with known answers (hpsnet.analysis.postprocess)."""
 from __future__ import annotations
 
 import math
@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from hpsnet.errors import ModelError
-from hpsnet.postprocess import dominant_frequency, ripple_amplitude, shudder
+from hpsnet.core.errors import ModelError
+from hpsnet.analysis.postprocess import dominant_frequency, ripple_amplitude, shudder
 
 FS = 20000.0
 

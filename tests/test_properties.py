@@ -17,8 +17,8 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hpsnet.modal import analyse
-from hpsnet.system import mechanical
+from hpsnet.analysis.modal import analyse
+from hpsnet.assembly.system import mechanical
 
 KIND = {
     "rot": dict(body="rotational.Inertia", bp="J", spring="rotational.Spring", fixed="rotational.Fixed",

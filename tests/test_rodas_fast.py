@@ -1,14 +1,14 @@
-"""The allocation-free paths of the RODAS4 integrator (hpsnet.rosenbrock.rodas4): the in-place
-f/solve of hpsnet.timedomain.problem.FastODE (band and dense LU), the growing segment store, the blocked dense output,
+"""The allocation-free paths of the RODAS4 integrator (hpsnet.analysis.numerics.rosenbrock.rodas4): the in-place
+f/solve of hpsnet.analysis.timedomain.problem.FastODE (band and dense LU), the growing segment store, the blocked dense output,
 and the retry after a non-finite stage."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from hpsnet import timedomain as td
-from hpsnet.rosenbrock import SegmentStore, dense_output, rodas4
-from hpsnet.timedomain.problem import FastODE
+from hpsnet.analysis import timedomain as td
+from hpsnet.analysis.numerics.rosenbrock import SegmentStore, dense_output, rodas4
+from hpsnet.analysis.timedomain.problem import FastODE
 
 
 def _chain(nm: int) -> str:
@@ -97,7 +97,7 @@ def test_dense_output_in_blocks_with_a_row_order():
 
 
 class _Decay:
-    """y' = -λ·y with the ode protocol of hpsnet.rosenbrock; f returns NaN on call number ``nan_call``."""
+    """y' = -λ·y with the ode protocol of hpsnet.analysis.numerics.rosenbrock; f returns NaN on call number ``nan_call``."""
 
     def __init__(self, lam, nan_call):
         self.lam = np.asarray(lam, float)

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpsnet.roots import find_roots
+from hpsnet.analysis.roots import find_roots
 
 DEMO = Path(__file__).parents[1] / "models" / "hps_hydraulic_demo.toml"
 WINDOW = (-800.3, 0.7, 1.1, 4000.3)            # edges off the (damped) roots; Im > 0 half
@@ -23,7 +23,7 @@ PARAMS = ["cylinder.piston_area", "cylinder.volume", "K_B", "E_hose"]   # the de
 # cache_dir, run_cli: tests/conftest.py)
 @pytest.fixture(scope="module")
 def prov(cache_dir):
-    from hpsnet.characteristic import provider
+    from hpsnet.assembly.characteristic import provider
 
     p = provider(DEMO)
     for name in PARAMS:
@@ -52,7 +52,7 @@ def box(c, rel):
 def sens(prov, roots):
     """Analytic dλ/dp (eigen.root_sensitivity) and central differences of the re-located roots
     (Newton from the root at p ± h, h = 1e-4·p), for PARAMS; roots × params arrays of p·dλ/dp."""
-    from hpsnet import eigen
+    from hpsnet.analysis import eigen
 
     p0 = prov.values.copy()
     J = [prov.names.index(n) for n in PARAMS]
@@ -117,7 +117,7 @@ CONT_WINDOW = (-800.0, 1.0, 1.0, 4000.3)
 
 @pytest.fixture(scope="module")
 def track(prov):
-    from hpsnet import eigen
+    from hpsnet.analysis import eigen
 
     start = find_roots(prov.T, prov.dT, CONT_WINDOW).roots
     j = prov.names.index("cylinder.volume")
@@ -175,7 +175,7 @@ def shape_vector(out, unknowns):
 
 
 def test_mode_shape_null_vector(prov, roots):
-    from hpsnet import eigen
+    from hpsnet.analysis import eigen
 
     for lam in roots:
         out = eigen.shape(prov, lam, prov.unknowns, prov.mechanical)
@@ -212,7 +212,7 @@ def physical_null_vector(prov, lam):
 
 
 def test_mode_shape_in_physical_units(prov, roots):
-    from hpsnet import eigen
+    from hpsnet.analysis import eigen
 
     for lam in roots:
         out = eigen.shape(prov, lam, prov.unknowns, prov.mechanical)
@@ -433,8 +433,8 @@ def test_cli_floating_node_linear_network_is_named(cache_dir, run_cli, tmp_path)
 
 def test_operating_point_rejects_the_linear_floating_network(cache_dir, tmp_path):
     """(the operating point itself does detect it -- the contrast to the xfail above)"""
-    from hpsnet.errors import ModelError
-    from hpsnet.operating import operating_point
+    from hpsnet.core.errors import ModelError
+    from hpsnet.assembly.operating import operating_point
 
     with pytest.raises(ModelError, match="no path to a pressure reference"):
         operating_point(floating_model(tmp_path, PIPE))

@@ -1,4 +1,4 @@
-"""Tests for hpsnet.roots: certified zeros of det T(s) in a rectangle."""
+"""Tests for hpsnet.analysis.roots: certified zeros of det T(s) in a rectangle."""
 from __future__ import annotations
 
 import math
@@ -10,7 +10,7 @@ import scipy.linalg
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from hpsnet.roots import RootResult, RootSearchError, count_roots, find_roots, grid_search
+from hpsnet.analysis.roots import RootResult, RootSearchError, count_roots, find_roots, grid_search
 
 
 # ---------------------------------------------------------------- helpers

@@ -1,4 +1,4 @@
-"""hpsnet.rosenbrock (RODAS4, model-free) against textbook stiff problems: Robertson's chemical
+"""hpsnet.analysis.numerics.rosenbrock (RODAS4, model-free) against textbook stiff problems: Robertson's chemical
 kinetics, Van der Pol with mu = 1000, a linear stiff system with its exact solution expm(A t)
 (tolerance proportionality and the method's order), a non-autonomous problem (∂f/∂t) and a
 blow-up (the failure is reported)."""
@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm, qr
 from scipy.optimize import brentq
 
-from hpsnet.rosenbrock import DenseODE, dense_output, rodas4, solve
+from hpsnet.analysis.numerics.rosenbrock import DenseODE, dense_output, rodas4, solve
 
 
 # --------------------------------------------------------------------------- Robertson

@@ -27,13 +27,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpsnet import timedomain as td
-from hpsnet.cli import main
-from hpsnet.modal import analyse
-from hpsnet.linearise import band_max, linearise_state
-from hpsnet.model import load
-from hpsnet.postprocess import dominant_frequency, envelope_growth, oscillation_onset, shudder
-from hpsnet.system import mechanical
+from hpsnet.analysis import timedomain as td
+from hpsnet.cli.app import main
+from hpsnet.analysis.modal import analyse
+from hpsnet.analysis.linearise import band_max, linearise_state
+from hpsnet.model.model import load
+from hpsnet.analysis.postprocess import dominant_frequency, envelope_growth, oscillation_onset, shudder
+from hpsnet.assembly.system import mechanical
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 KIN = str(MODELS / "hps_kinematic.toml")

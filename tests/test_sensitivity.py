@@ -20,8 +20,8 @@ import mpmath as mp
 import numpy as np
 import pytest
 
-from hpsnet import modal
-from hpsnet.system import mechanical
+from hpsnet.analysis import modal
+from hpsnet.assembly.system import mechanical
 
 MODEL = Path(__file__).parents[1] / "models" / "hps_typical.toml"
 H = 1e-6          # relative step
@@ -124,7 +124,7 @@ def test_dimensional_sum_rules(typical):
     p = np.asarray(typical.values)
     units = typical.units
     # exponent of the metre in each parameter's SI unit (kg*m^2 -> 2, N*m/rad = kg m^2 s^-2 -> 2, ...)
-    from hpsnet.units import registry
+    from hpsnet.core.units import registry
 
     ureg = registry()
     m_exp, k_exp, s_exp = [], [], []

@@ -104,8 +104,8 @@ def test_valve_areas_against_the_table(hps_speed_sensitive, models_dir):
     import sympy as sp
     from scipy.interpolate import RegularGridInterpolator
 
-    from hpsnet.model import load
-    from hpsnet.table_functions import TableHandle
+    from hpsnet.model.model import load
+    from hpsnet.model.table_functions import TableHandle
 
     model = load(hps_speed_sensitive)
     comp = copy.copy(model.components["valve"])              # bound here as flatten binds it while the equations run
@@ -176,7 +176,7 @@ def test_time_domain_at_100_kmh_follows_the_quasi_static_curve(run_cli, hps_spee
 def test_extends_replaces_a_component_whose_type_changes(write_model):
     """[model] extends: a component table with another type replaces the base's (its keys belong to the
     base's type); the same type merges key by key."""
-    from hpsnet.model import load
+    from hpsnet.model.model import load
 
     write_model("""
         [model]

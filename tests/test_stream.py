@@ -1,4 +1,4 @@
-"""The CSV written while a simulation runs (hpsnet.timedomain.stream): the same bytes as the result's
+"""The CSV written while a simulation runs (hpsnet.analysis.timedomain.stream): the same bytes as the result's
 text, atomic, and nothing left behind when the run fails, is interrupted, or the writer dies."""
 from __future__ import annotations
 
@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpsnet import timedomain as td
-from hpsnet.errors import ModelError
-from hpsnet.timedomain import stream
-from hpsnet.timedomain.integrate import STREAM_BLOCK
+from hpsnet.analysis import timedomain as td
+from hpsnet.core.errors import ModelError
+from hpsnet.analysis.timedomain import stream
+from hpsnet.analysis.timedomain.integrate import STREAM_BLOCK
 from test_timedomain import MSD
 
 pytestmark = pytest.mark.skipif(not stream.available(), reason="the streamed CSV needs POSIX file-descriptor passing")

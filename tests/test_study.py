@@ -132,8 +132,8 @@ def env():
 
 # ------------------------------------------------------------------------------------- the file
 def test_parse_defaults_and_names(write_study, two_dof):
-    from hpsnet.model import load
-    from hpsnet.study.spec import load_study, resolve_names
+    from hpsnet.model.model import load
+    from hpsnet.analysis.study.spec import load_study, resolve_names
 
     p = write_study("""
         [study]
@@ -187,7 +187,7 @@ def test_bad_vary(run_cli, write_study, tmp_path, vary, expect):
 
 
 def test_truncated_normal_is_accepted_and_stays_in_bounds(write_study, tmp_path):
-    from hpsnet.study.run import run_study
+    from hpsnet.analysis.study.run import run_study
 
     p = write_study("""
         [study]
@@ -259,7 +259,7 @@ def test_resume_with_a_changed_study_file_is_an_error(run_cli, write_study, tmp_
 
 # ------------------------------------------------------------------------------------- sampling
 def test_methods_sample_matrices(write_study, tmp_path):
-    from hpsnet.study.run import prepare
+    from hpsnet.analysis.study.run import prepare
 
     base = """
         [study]
@@ -289,9 +289,9 @@ def test_methods_sample_matrices(write_study, tmp_path):
 
 # ------------------------------------------------------------------------------------- results
 def test_modal_monte_carlo_matches_a_direct_loop(tmp_path, hps_typical, run_cli):
-    from hpsnet.modal import analyse
-    from hpsnet.model import load
-    from hpsnet.system import mechanical
+    from hpsnet.analysis.modal import analyse
+    from hpsnet.model.model import load
+    from hpsnet.assembly.system import mechanical
 
     p = tmp_path / "mc.toml"
     p.write_text(textwrap.dedent(f"""
@@ -326,7 +326,7 @@ def test_modal_monte_carlo_matches_a_direct_loop(tmp_path, hps_typical, run_cli)
 
 
 def test_reproducible_same_seed_and_any_worker_count(write_study, tmp_path):
-    from hpsnet.study.run import run_study
+    from hpsnet.analysis.study.run import run_study
 
     p = write_study(MC.format(samples=300, seed=5))
     a = run_study(p, workers=1, out=tmp_path / "a", progress=False)
@@ -342,7 +342,7 @@ def test_reproducible_same_seed_and_any_worker_count(write_study, tmp_path):
 
 
 def test_each_worker_compiles_once(write_study, tmp_path):
-    from hpsnet.study.run import run_study
+    from hpsnet.analysis.study.run import run_study
 
     p = write_study(MC.format(samples=200, seed=1))
     r = run_study(p, workers=2, out=tmp_path / "out", progress=False, chunk=5)
@@ -356,8 +356,8 @@ def test_each_worker_compiles_once(write_study, tmp_path):
 
 
 def test_a_failing_sample_is_recorded_not_fatal(write_study, tmp_path, monkeypatch):
-    from hpsnet.study import analyses
-    from hpsnet.study.run import run_study
+    from hpsnet.analysis.study import analyses
+    from hpsnet.analysis.study.run import run_study
 
     real = analyses.ModalEvaluator.compute
 
@@ -434,7 +434,7 @@ def test_simulate_metric_checks(tmp_path, write_study, run_cli):
 
 def test_sobol_indices_by_salib(write_study, tmp_path):
     """k1 and J2 move the modes, the damper c2 does not move the undamped frequencies: its ST is 0."""
-    from hpsnet.study.run import run_study
+    from hpsnet.analysis.study.run import run_study
 
     p = write_study("""
         [study]
@@ -460,7 +460,7 @@ def test_sobol_indices_by_salib(write_study, tmp_path):
 
 
 def test_morris_by_salib(write_study, tmp_path):
-    from hpsnet.study.run import run_study
+    from hpsnet.analysis.study.run import run_study
 
     p = write_study("""
         [study]
@@ -511,7 +511,7 @@ def _wait_chunks(d: Path, n: int, proc, timeout=300.0):
 
 
 def test_sigterm_then_resume(write_study, tmp_path):
-    from hpsnet.study.run import run_study
+    from hpsnet.analysis.study.run import run_study
 
     p = write_study(MC.format(samples=6000, seed=11))
     out = tmp_path / "out"
@@ -546,7 +546,7 @@ def test_sigterm_then_resume(write_study, tmp_path):
 
 def test_killed_worker_loses_no_sample(write_study, tmp_path):
     psutil = pytest.importorskip("psutil")
-    from hpsnet.study.run import run_study
+    from hpsnet.analysis.study.run import run_study
 
     p = write_study(MC.format(samples=6000, seed=12))
     out = tmp_path / "out"
@@ -573,8 +573,8 @@ def test_killed_worker_loses_no_sample(write_study, tmp_path):
 def test_dask_cluster_gives_the_same_samples(write_study, tmp_path):
     """A scheduler and two workers on 127.0.0.1, started and stopped here; samples.csv byte-identical."""
     pytest.importorskip("distributed")
-    from hpsnet.study.cluster import local_cluster
-    from hpsnet.study.run import run_study
+    from hpsnet.analysis.study.cluster import local_cluster
+    from hpsnet.analysis.study.run import run_study
 
     p = write_study(MC.format(samples=400, seed=9))
     local = run_study(p, workers=2, out=tmp_path / "local", progress=False)
@@ -596,7 +596,7 @@ def test_dask_cluster_gives_the_same_samples(write_study, tmp_path):
 
 
 def test_shudder_growth_is_the_envelope_growth_rate():
-    from hpsnet.study.analyses import shudder_growth
+    from hpsnet.analysis.study.analyses import shudder_growth
 
     t = np.arange(0, 2.0, 1 / 5000)
     for sigma in (-1.5, 0.0, 0.5, 2.0):
@@ -619,8 +619,8 @@ def test_onset_metric_of_a_known_exponential_envelope(tmp_path, write_study):
     """onset:SIGNAL on L + A·e^(σt)·sin(2π·21 t): the envelope crosses 5 % / 10 % of the level L at
     ln(0.05 L/A)/σ and ln(0.10 L/A)/σ; peak = the envelope's maximum over 1-2 s / L; start = its
     maximum over 0.3-0.5 s / L; frequency 21 Hz; columns prefixed with the signal's name."""
-    from hpsnet.study.analyses import simulate_metrics
-    from hpsnet.study.spec import load_study
+    from hpsnet.analysis.study.analyses import simulate_metrics
+    from hpsnet.analysis.study.spec import load_study
 
     p = write_study("""
         [study]

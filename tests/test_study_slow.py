@@ -43,12 +43,12 @@ def read_csv(path):
 
 def test_shudder_study_local_and_on_dask_identical(tmp_path, hps_kinematic):
     pytest.importorskip("distributed")
-    from hpsnet import timedomain as td
-    from hpsnet.postprocess import oscillation_onset, shudder
-    from hpsnet.study.analyses import shudder_growth
-    from hpsnet.study.worker import blas_limit
-    from hpsnet.study.cluster import local_cluster
-    from hpsnet.study.run import run_study
+    from hpsnet.analysis import timedomain as td
+    from hpsnet.analysis.postprocess import oscillation_onset, shudder
+    from hpsnet.analysis.study.analyses import shudder_growth
+    from hpsnet.analysis.study.worker import blas_limit
+    from hpsnet.analysis.study.cluster import local_cluster
+    from hpsnet.analysis.study.run import run_study
 
     p = tmp_path / "shudder.toml"
     p.write_text(SHUDDER.format(model=hps_kinematic))
@@ -88,9 +88,9 @@ def test_shudder_study_local_and_on_dask_identical(tmp_path, hps_kinematic):
 def test_roots_study_matches_direct_searches(tmp_path, hps_typical):
     from scipy.optimize import linear_sum_assignment
 
-    from hpsnet.characteristic import provider
-    from hpsnet.roots import find_roots
-    from hpsnet.study.run import run_study
+    from hpsnet.assembly.characteristic import provider
+    from hpsnet.analysis.roots import find_roots
+    from hpsnet.analysis.study.run import run_study
 
     p = tmp_path / "roots.toml"
     p.write_text(textwrap.dedent(f"""
@@ -143,8 +143,8 @@ def test_dask_retries_the_tasks_of_a_killed_worker(tmp_path):
     import time
     from pathlib import Path
 
-    from hpsnet.study.cluster import local_cluster
-    from hpsnet.study.run import run_study
+    from hpsnet.analysis.study.cluster import local_cluster
+    from hpsnet.analysis.study.run import run_study
 
     from test_study import MC, TWO_DOF
 

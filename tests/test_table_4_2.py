@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpsnet.modal import analyse
-from hpsnet.system import mechanical
+from hpsnet.analysis.modal import analyse
+from hpsnet.assembly.system import mechanical
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 

@@ -14,9 +14,9 @@ import pytest
 from scipy import integrate
 from scipy import interpolate as si
 
-from hpsnet.codegen import GeneratedFunctions
-from hpsnet.errors import ModelError
-from hpsnet.tables import Table
+from hpsnet.assembly.codegen import GeneratedFunctions
+from hpsnet.core.errors import ModelError
+from hpsnet.core.tables import Table
 
 X = np.array([-0.06, -0.03, 0.0, 0.02, 0.06])
 Y = np.array([7.2e-3, 6.4e-3, 6.0e-3, 6.3e-3, 7.5e-3])
@@ -148,8 +148,8 @@ def test_generated_code_equals_the_table():
     their derivatives, the integral of the reciprocal and its inverse."""
     import sympy as sp
 
-    from hpsnet.codegen import compile_source, generate, generate_kernel
-    from hpsnet.table_functions import TableHandle
+    from hpsnet.assembly.codegen import compile_source, generate, generate_kernel
+    from hpsnet.model.table_functions import TableHandle
 
     x, x2, F = _grid()
     t1 = Table("gear.ratio", [X], Y, interpolation="pchip", extrapolation="linear")
@@ -187,9 +187,9 @@ def test_compiled_forms_carry_their_tables():
     without its model)."""
     import sympy as sp
 
-    from hpsnet import tables as tabmod
-    from hpsnet.codegen import generate
-    from hpsnet.table_functions import TableHandle
+    from hpsnet.core import tables as tabmod
+    from hpsnet.assembly.codegen import generate
+    from hpsnet.model.table_functions import TableHandle
 
     t1 = Table("only.here", [X], Y * 3, interpolation="akima")
     T = sp.Symbol("t")
@@ -207,8 +207,8 @@ class _Form(GeneratedFunctions):
 
 # ------------------------------------------------------------------------------ the model side
 LIB = '''
-from hpsnet.component import Component, Param
-from hpsnet.ports import TRANS
+from hpsnet.model.component import Component, Param
+from hpsnet.core.ports import TRANS
 
 
 class TableSpring(Component):
@@ -290,8 +290,8 @@ def _model(write_model, force=INLINE, damp=DAMP, name="m.toml"):
 
 
 def test_end_to_end_modal_equations_time(testlib, write_model, run_cli):
-    from hpsnet import timedomain as td
-    from hpsnet.model import load
+    from hpsnet.analysis import timedomain as td
+    from hpsnet.model.model import load
 
     p = _model(write_model)
     m = load(p)
@@ -321,7 +321,7 @@ def test_end_to_end_modal_equations_time(testlib, write_model, run_cli):
     # the variant keeps the tables
     var = m.variant(set={"mass.m": "8 kg"})
     assert var.tables["spring.force"].key == m.tables["spring.force"].key
-    from hpsnet.system import mechanical
+    from hpsnet.assembly.system import mechanical
 
     M, C, K = mechanical(var).matrices()
     assert (M[0, 0], C[0, 0], K[0, 0]) == (pytest.approx(8.0), pytest.approx(1.0), pytest.approx(k, rel=1e-12))
@@ -339,7 +339,7 @@ def test_editing_the_csv_rederives(testlib, write_model, run_cli):
 
 def test_constant_table(testlib, write_model, run_cli):
     p = _model(write_model, force='"30 N"', damp='"2 N*s/m"')
-    from hpsnet.model import load
+    from hpsnet.model.model import load
 
     m = load(p)
     assert m.tables == {} and m.symbols["damp.c"] == 2.0
@@ -397,8 +397,8 @@ def test_bad_2d_table_and_bounds(testlib, write_model, run_cli):
 def test_any_parameter_may_be_a_table(testlib, write_model, run_cli):
     """A parameter not declared a table, given as a table of a model parameter (of = "NAME"), or a
     source's expression as a table of t."""
-    from hpsnet import timedomain as td
-    from hpsnet.model import load
+    from hpsnet.analysis import timedomain as td
+    from hpsnet.model.model import load
 
     text = (MODEL.replace("FORCE", INLINE).replace("DAMP", NODAMP)
             .replace('[model]', '[parameters]\nspeed = "50 km/h"\n[model]')

@@ -1,13 +1,13 @@
 """The thesis form J(λ) − λI (eq 5.32) of models/hps_typical.toml against a J built by hand here.
 
 Everything hydraulic is written in this file from the thesis's equations, independently of
-steering.thesis / hpsnet.frequency:
+steering.thesis / hpsnet.assembly.frequency:
 
 * pipes: eq 2.7 / 5.12 with per-unit-length line constants (SPEC slip 1), R' = 8μ/(πr⁴),
   L' = ρ/A, C' = A/β_e, and the thick-wall equivalent bulk modulus
   1/β_e = 1/β + (2/E)((r_o² + r_i²)/(r_o² − r_i²) + ν)  (Lamé, open ends);
 * the valve's point matrices P_j1 (5.8), P_1 (5.9), P_j3 (5.10) with the orifice resistances
-  linearised at the framework's operating point (hpsnet.operating.operating_point of the circuit the
+  linearised at the framework's operating point (hpsnet.assembly.operating.operating_point of the circuit the
   thesis form analyses -- [analysis.thesis_form] reduction, the high-pressure line -- gives the node
   pressures).  The resistances are computed from the valve's OWN AREA FORMULA (eq 3.27 with the
   component's documented smoothing), written out below, and the analytic derivative of the
@@ -30,8 +30,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpsnet.cli import main
-from hpsnet.roots import RootSearchError, count_roots, find_roots
+from hpsnet.cli.app import main
+from hpsnet.analysis.roots import RootSearchError, count_roots, find_roots
 
 MODEL = Path(__file__).parents[1] / "models" / "hps_typical.toml"
 LAMS = np.array([100j, -30 + 700j, 5 + 2000j, -200 + 3000j, 10 - 50j, -77.7 + 1234.5j, 0.3 + 15.0j])
@@ -41,7 +41,7 @@ LAMS = np.array([100j, -30 + 700j, 5 + 2000j, -200 + 3000j, 10 - 50j, -77.7 + 12
 # cache_dir, the session's derivation cache: tests/conftest.py)
 @pytest.fixture(scope="module")
 def tf(cache_dir):
-    from hpsnet.characteristic import provider
+    from hpsnet.assembly.characteristic import provider
 
     return provider(MODEL, form="thesis")
 
@@ -57,7 +57,7 @@ def thesis_reduction():
 @pytest.fixture(scope="module")
 def hyd(cache_dir):
     """The hydraulic subsystem (mechanical DOFs held, flow-source pump) of the same circuit."""
-    from hpsnet.characteristic import provider
+    from hpsnet.assembly.characteristic import provider
 
     red = thesis_reduction()
     return provider(MODEL, subsystem="hydraulic", **({"reduction": red} if red else {}))
@@ -65,7 +65,7 @@ def hyd(cache_dir):
 
 def with_opts(tf, **kw):
     """The same provider with other thesis options (no re-derivation)."""
-    from steering.thesis import ThesisOptions
+    from hpsnet.steering.thesis import ThesisOptions
 
     return dataclasses.replace(tf, opts=ThesisOptions(**kw))
 
@@ -80,8 +80,8 @@ class HandJ:
     """J(λ) of eq 5.32 and the chain T of eq 5.13, from the thesis's equations."""
 
     def __init__(self, tf):
-        from hpsnet.model import load, reduced
-        from hpsnet.operating import operating_point
+        from hpsnet.model.model import load, reduced
+        from hpsnet.assembly.operating import operating_point
 
         m = load(MODEL)
         red = thesis_reduction()
@@ -367,7 +367,7 @@ def test_slip8_factor_structure(tf, hand):
 
 def test_slip8_spurious_roots_independent_of_piston_area(tf, searches):
     """The zeros of C4 − λ depend on V but not on A_p (rows 6, 8, 9 equal in Tables 5.3/5.4)."""
-    from hpsnet import eigen
+    from hpsnet.analysis import eigen
 
     p0 = tf.values.copy()
     pA, pV = p0.copy(), p0.copy()
@@ -392,7 +392,7 @@ VEHICLE = ("housing", "body", "hub_L", "hub_R")
 
 @pytest.fixture(scope="module")
 def vehicle_modes(tf, hand):
-    from hpsnet.modal import undamped
+    from hpsnet.analysis.modal import undamped
 
     w2, phi, rigid = undamped(hand.M, hand.K)
     idx = [hand.dofs.index(d) for d in VEHICLE]
@@ -415,7 +415,7 @@ def test_vehicle_block_is_undamped(hand, vehicle_modes):
 
 def test_slip10_vehicle_modes_are_exact_roots_with_s2_rod(tf, vehicle_modes):
     """S2 on the rack velocity only: the vehicle block's undamped mechanical eigenvalues are roots."""
-    from hpsnet import eigen
+    from hpsnet.analysis import eigen
 
     for w, _ in vehicle_modes:
         lam = 1j * w

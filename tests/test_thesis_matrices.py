@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from hpsnet.mechanics import assemble
-from hpsnet.model import load
-from hpsnet.system import mechanical
+from hpsnet.assembly.mechanics import assemble
+from hpsnet.model.model import load
+from hpsnet.assembly.system import mechanical
 
 MODEL = Path(__file__).parents[1] / "models" / "hps_typical.toml"
 
@@ -140,7 +140,7 @@ def test_numeric_equality_random_parameters(compiled):
 
 def test_file_values_one_rigid_mode(compiled):
     """Free vibration gives exactly one 0 Hz rigid mode (SPEC §5)."""
-    from hpsnet.modal import analyse
+    from hpsnet.analysis.modal import analyse
 
     M, C, K = compiled.matrices()
     modes = analyse(M, C, K, compiled.dofs)

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hpsnet import timedomain as td
-from hpsnet.timedomain.initial import state_scales
-from hpsnet.cli import main
-from hpsnet.errors import ModelError
+from hpsnet.analysis import timedomain as td
+from hpsnet.analysis.timedomain.initial import state_scales
+from hpsnet.cli.app import main
+from hpsnet.core.errors import ModelError
 
 ROOT = Path(__file__).resolve().parents[1]
 RHO, BETA, NU = 816.0, 1.613e9, 7e-6
@@ -398,7 +398,7 @@ def test_demo_ramp_builds_pressure(write_model):
 
 # ----------------------------------------------------------------------------- lumped pipe vs exact transfer matrix
 def test_lumped_pipe_matches_exact_transfer_matrix(write_model):
-    from components.hydraulic import equivalent_bulk_modulus
+    from hpsnet.components.hydraulic import equivalent_bulk_modulus
 
     L, ri, e, E = 0.4, 0.005, 0.004, 2.1e11
     Q, alpha, vanes, rpm = 1.0e-4, 0.02, 10, 900.0

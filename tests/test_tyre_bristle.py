@@ -13,9 +13,9 @@ import math
 import numpy as np
 import pytest
 
-from hpsnet import timedomain as td
-from hpsnet.modal import analyse
-from hpsnet.system import mechanical
+from hpsnet.analysis import timedomain as td
+from hpsnet.analysis.modal import analyse
+from hpsnet.assembly.system import mechanical
 
 TG, PHS, K, OMEGA, T_REV = 30.0, 0.05, 2.0e4, 0.2, 1.0
 

@@ -163,7 +163,7 @@ def test_nonlinear_constraint_not_explicit_is_refused(write_model, run_cli, tmp_
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
     (pkg / "links.py").write_text(
-        "from hpsnet.component import Component\nfrom hpsnet.ports import TRANS\n\n\n"
+        "from hpsnet.model.component import Component\nfrom hpsnet.core.ports import TRANS\n\n\n"
         "class Circle(Component):\n    summary = 'x_a^2 + x_b^2 = 1'\n    ports = {'a': TRANS, 'b': TRANS}\n\n"
         "    def equations(self, eq):\n        eq.constraint(eq.x('a') ** 2 + eq.x('b') ** 2 - 1)\n")
     monkeypatch.syspath_prepend(str(tmp_path))
@@ -245,7 +245,7 @@ def test_speed_driven_pinion_free_rack(write_model):
     """The exact constraint in the time domain: the rack position against (a) the hand-derived equation of
     motion (m + J/N²)ẍ − J·N'/N³·ẋ² = k(θ(t) − G(x))/N, solve_ivp at tight tolerance, and (b) the kinematics
     dx/dt = N(x)·ω(t) the stiff drive approaches (the drive spring's wind-up is the difference)."""
-    from hpsnet import timedomain as td
+    from hpsnet.analysis import timedomain as td
 
     res = td.simulate(write_model(_driven()), "run")
     t, x = np.asarray(res.t), np.asarray(res["rack"])
@@ -271,7 +271,7 @@ def test_speed_driven_pinion_free_rack(write_model):
 def test_coasting_conserves_energy(write_model):
     """No spring, no load: a rack coasting with the pinion inertia keeps E = ½(m + J/N(x)²)ẋ² while N changes
     1.5-fold along the travel -- the velocity terms of the exact constraint (N frozen per step would not)."""
-    from hpsnet import timedomain as td
+    from hpsnet.analysis import timedomain as td
 
     text = f"""
 [model]
@@ -327,7 +327,7 @@ def test_hps_variable_ratio_time_domain(models_dir, hps_kinematic):
     the road wheel at 2 s is at least 15 % larger, and so are the boost force and the twist (mean over 1-2 s:
     the shudder's limit cycle makes the value at one instant depend on its phase).  Measured: +0.13 %, +33 %,
     boost +24 % (at 2 s), twist +5.8 % (mean)."""
-    from hpsnet import timedomain as td
+    from hpsnet.analysis import timedomain as td
 
     vr = models_dir / "hps_variable_ratio.toml"
     out = {}

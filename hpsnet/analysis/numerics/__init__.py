@@ -1,0 +1,1 @@
+"""Numerics no model knows: the RODAS4 integrator and LAPACK access."""

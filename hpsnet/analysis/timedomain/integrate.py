@@ -1,0 +1,278 @@
+"""Integration of a :class:`~hpsnet.analysis.timedomain.problem.Problem` over a scenario.
+
+Default ``Rodas``: hpsnet's own RODAS4 (:mod:`hpsnet.analysis.numerics.rosenbrock`; Hairer-Wanner,
+linearly implicit, L-stable, stiffly accurate, order 4(3), continuous extension of
+order 3), used when the system is an explicit ODE with diagonal A (no algebraic
+unknowns) -- else it falls back to Radau.  It runs on
+:class:`~hpsnet.analysis.timedomain.problem.FastODE`: the split ``f = L·y + r(t, y_S)``, the
+exact Jacobian and ∂f/∂t, and the LU of (1/(hγ))·I − J as a LAPACK band
+factorisation in the reverse-Cuthill-McKee order of the Jacobian pattern.  Dense
+output and the output columns are evaluated a block of :data:`STREAM_BLOCK` samples at a time
+as the steps pass them, and handed to a ``sink`` when one is given (the CLI's CSV writer,
+:mod:`hpsnet.analysis.timedomain.stream`).  ``stats``: ``wall_s`` the integration's own wall time,
+``setup_s`` the solver's set-up before it, ``output_s`` the output sampled during it.
+Measured (hps_typical ``rate_3``, 2 s, 2-core machine): what limits the step is the
+phase accuracy of the model's own lightly damped oscillations, not the kHz pipe modes
+(L-stability damps them) nor the ripple.  With a speed STEP the undamped 137 Hz column
+mode rang at ±3 rad/s for the whole run (99 % of the error estimate; 12.8k steps, ≈ 5 s);
+with the scenarios' 0.1 s speed ramp it is not excited: 4.1k steps, ≈ 1.3 s at the
+default rtol 1e-5 (≈ 300 µs per step).
+The scipy solvers stay selectable (``method``): ``Radau`` with the sparse analytic
+Jacobian (the former default: ≈ 49 s for the same run), ``BDF``, ``LSODA``; and a
+fixed-step classical RK4 (``rk4_step``, for reference and the benchmark).
+Output is sampled on a uniform grid (``sample_rate``, default 20 kHz).
+
+A failure raises :class:`~hpsnet.analysis.timedomain.result.IntegrationError` with the time
+reached, the state that blew up (:func:`_culprit`) and the result up to there.
+"""
+from __future__ import annotations
+
+import math
+import time as _time
+
+import numpy as np
+
+from hpsnet.analysis.numerics.rosenbrock import dense_output, rodas4
+from .compile import compiled
+from .initial import initial_state, state_scales
+from .problem import FastODE, InnerFailure, Problem
+from .result import IntegrationError, Result
+from .scenario import Scenario
+
+
+#: the largest output grid a simulation allocates (states, algebraic unknowns and signals x samples x 8 bytes)
+GRID_LIMIT_BYTES = 2 * 1024 ** 3
+
+
+def _bytes(n: float) -> str:
+    for unit, f in (("TiB", 1024 ** 4), ("GiB", 1024 ** 3), ("MiB", 1024 ** 2)):
+        if n >= f:
+            return f"{n / f:.3g} {unit}"
+    return f"{n / 1024:.3g} KiB"
+
+
+def check_grid(ct, sc: Scenario) -> int:
+    """The number of output samples of ``sc`` for the compiled system ``ct``; a grid larger than
+    :data:`GRID_LIMIT_BYTES` is refused (a one-line :class:`~hpsnet.core.errors.ModelError`) before any work."""
+    from hpsnet.core.errors import ModelError
+
+    samples = math.floor(sc.t_end * sc.sample_rate + 1e-9) + 2 if math.isfinite(sc.t_end * sc.sample_rate) else math.inf
+    rows = len(ct.states) + len(getattr(ct, "algebraic", ()) or ()) + len(ct.columns) + 1
+    need = samples * rows * 8.0
+    if not need <= GRID_LIMIT_BYTES:
+        what = f"{samples:.3g} samples" if math.isfinite(samples) else "an unbounded number of samples"
+        raise ModelError(
+            f"the output grid would hold {what} x {rows} rows ({_bytes(need) if math.isfinite(need) else 'unbounded'}), "
+            f"more than the {_bytes(GRID_LIMIT_BYTES)} limit; lower the sample rate (--sample-rate HZ, or the "
+            f"scenario's sample_rate, now {sc.sample_rate:g} Hz) or shorten the run (--t-end, now {sc.t_end:g} s)",
+            file=ct.file, where=f"scenario {sc.name!r}")
+    return int(samples)
+
+
+#: output rows sampled, evaluated and handed to a sink at a time while RODAS4 runs
+STREAM_BLOCK = 2048
+
+
+def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: str | None = None, rk4_step: float | None = None,
+              keep_states: bool = False, sink=None) -> Result:
+    """Integrate ``prob`` over [0, sc.t_end]; raises :class:`IntegrationError` (with ``partial``) on failure.
+
+    ``sink``: an object with ``push(t, data)`` (e.g. a :class:`~hpsnet.analysis.timedomain.stream.CSVStream`)
+    that receives the output rows in order -- with RODAS4 in blocks of :data:`STREAM_BLOCK` rows as
+    the integration passes them, with the other methods at the end.  The caller closes it."""
+    ct = prob.ct
+    check_grid(ct, sc)
+    method = method or sc.method
+    y0 = initial_state(prob, sc) if y0 is None else np.asarray(y0, float)
+    n = len(y0)
+    t_end = sc.t_end
+    dt = 1.0 / sc.sample_rate
+    ngrid = int(math.floor(t_end / dt + 1e-9)) + 1
+    grid = np.arange(ngrid) * dt
+    if grid[-1] < t_end - 1e-12 * t_end:
+        grid = np.append(grid, t_end)
+    scale = state_scales(ct, y0)
+    atol = (sc.atol if sc.atol is not None else None)
+    atol_v = np.full(n, atol) if atol is not None else sc.rtol * scale
+    Ys = np.empty((n, grid.size))
+    Zs = np.empty((prob.na, grid.size))
+    data = np.empty((len(ct.columns), grid.size))
+    filled = 0
+    emitted = 0
+
+    def emit_upto(j1):
+        """The output columns of samples [emitted, j1), to the sink too."""
+        nonlocal emitted
+        if j1 > emitted:
+            j0 = emitted
+            block = prob.outputs(grid[j0:j1], Ys[:, j0:j1], Zs[:, j0:j1])   # a view of sample-major rows
+            data[:, j0:j1] = block
+            emitted = j1
+            if sink is not None:
+                sink.push(grid[j0:j1], block)
+    # the solver's set-up (importing LAPACK, the band ordering) is timed apart from the integration
+    t_setup = _time.perf_counter()
+    ode = FastODE(prob) if rk4_step is None and method == "Rodas" and prob.fast else None
+    setup_s = _time.perf_counter() - t_setup
+    wall0 = _time.perf_counter()
+    output_s = 0.0
+    steps = 0
+    next_report = 0.1
+    failure = None
+    t_last = 0.0
+
+    def fill_upto(tt, dense_fn):
+        nonlocal filled
+        j1 = int(np.searchsorted(grid, tt, side="right"))
+        if j1 > filled:
+            ts = grid[filled:j1]
+            Y = dense_fn(ts)
+            Ys[:, filled:j1] = Y.reshape(n, -1)
+            if prob.na:
+                for k, tk in enumerate(ts):
+                    Zs[:, filled + k] = prob.solve_z(tk, Ys[:, filled + k])
+            filled = j1
+
+    if rk4_step is not None:
+        # fixed-step classical RK4 (reference / benchmark)
+        h = rk4_step
+        y = y0.copy()
+        tt = 0.0
+        Ys[:, 0] = y
+        if prob.na:
+            Zs[:, 0] = prob.solve_z(0.0, y)
+        filled = 1
+        try:
+            while tt < t_end - 1e-15:
+                hh = min(h, t_end - tt)
+                k1 = prob.rhs(tt, y)
+                k2 = prob.rhs(tt + hh / 2, y + hh / 2 * k1)
+                k3 = prob.rhs(tt + hh / 2, y + hh / 2 * k2)
+                k4 = prob.rhs(tt + hh, y + hh * k3)
+                yn = y + hh / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+                t0, y0s = tt, y
+                tt, y = tt + hh, yn
+                steps += 1
+                if not np.all(np.isfinite(y)):
+                    failure = (tt, "a state became non-finite", y)
+                    break
+                fill_upto(tt, lambda ts, t0=t0, y0s=y0s, y1=y, hh=hh: y0s[:, None] + (y1 - y0s)[:, None] * ((ts - t0) / hh)[None, :])
+                t_last = tt
+        except InnerFailure as exc:
+            failure = (exc.t, str(exc), y)
+    elif ode is not None:
+        Ys[:, 0] = y0
+        yp0 = y0[ode.perm]
+
+        def on_step(tt, store):
+            # the samples strictly before the step's end are final: sample and emit them a block at a
+            # time (timed apart: output is not integration)
+            nonlocal filled, output_s
+            if grid[min(filled + STREAM_BLOCK, grid.size - 1)] < tt * (1.0 - 1e-12):
+                t0 = _time.perf_counter()
+                j1 = int(np.searchsorted(grid, tt * (1.0 - 1e-12), side="left"))
+                dense_output(store.segments(), grid[filled:j1], n, rows=ode.iperm, out=Ys[:, filled:j1])
+                filled = j1
+                emit_upto(j1)
+                output_s += _time.perf_counter() - t0
+
+        steps, fail, t_last, y_last, segs = rodas4(ode, yp0, t_end, sc.rtol, atol_v[ode.perm], sc.max_step,
+                                                   progress=progress, wall0=wall0, on_step=on_step)
+        j1 = int(np.searchsorted(grid, t_last + 1e-12 * max(1.0, t_last), side="right"))
+        if segs[0].size:               # no accepted step: the sample at t = 0 is y0 (set above)
+            dense_output(segs, grid[filled:j1], n, rows=ode.iperm, out=Ys[:, filled:j1])
+        filled = j1
+        if fail is not None:
+            failure = (fail[0], fail[1], np.asarray(fail[2])[ode.iperm])
+    else:
+        from scipy import integrate as si      # only here: RODAS4 and RK4 do not need it
+
+        if method == "Rodas":          # an index-1 DAE or a non-diagonal A: the scipy solver
+            method = "Radau"
+        cls = {"BDF": si.BDF, "Radau": si.Radau, "LSODA": si.LSODA}[method]
+        jac = prob.jac if method != "LSODA" else (lambda t, y: prob.jac(t, y).toarray())
+        kw = dict(rtol=sc.rtol, atol=atol_v, jac=jac)
+        if math.isfinite(sc.max_step):
+            kw["max_step"] = sc.max_step
+        if method == "LSODA":
+            kw.pop("jac")
+            kw["jac"] = jac
+        solver = None
+        try:
+            solver = cls(prob.rhs, 0.0, y0, t_end, **kw)
+            Ys[:, 0] = y0
+            if prob.na:
+                Zs[:, 0] = prob.solve_z(0.0, y0)
+            filled = 1
+            while solver.status == "running":
+                msg = solver.step()
+                if solver.status == "failed":
+                    failure = (solver.t, msg or "step failed", solver.y)
+                    break
+                steps += 1
+                if not np.all(np.isfinite(solver.y)):
+                    failure = (solver.t, "a state became non-finite", solver.y)
+                    break
+                fill_upto(solver.t, solver.dense_output())
+                t_last = solver.t
+                if progress is not None and solver.t >= next_report * t_end - 1e-15 and _time.perf_counter() - wall0 > 1.0:
+                    while next_report * t_end <= solver.t + 1e-15 and next_report <= 1.0 + 1e-9:
+                        next_report += 0.1
+                    progress(f"t = {solver.t:.4g} s of {t_end:g} s ({100 * solver.t / t_end:.0f} %), {steps} steps, "
+                             f"{_time.perf_counter() - wall0:.1f} s")
+        except InnerFailure as exc:
+            failure = (exc.t, str(exc), solver.y if solver is not None else y0)
+        except (ValueError, ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            failure = (t_last, f"{exc.__class__.__name__}: {exc}", solver.y if solver is not None else y0)
+    wall = _time.perf_counter() - wall0 - output_s
+    stats = {"wall_s": wall, "setup_s": setup_s, "output_s": output_s, "steps": steps, "nfev": prob.nfev, "njev": prob.njev, "newton_iterations": prob.nnewton,
+             "method": "RK4" if rk4_step is not None else method, "rtol": sc.rtol, "n_states": n, "n_algebraic": prob.na}
+    if prob.initial_report is not None:
+        stats["initial_state"] = prob.initial_report
+    emit_upto(filled)
+    Yk, tk = Ys[:, :filled], grid[:filled]
+    res = Result(tk, list(ct.columns), data[:, :filled], complete=failure is None, stats=stats, t_reached=t_last if failure else t_end,
+                 states=Yk.copy() if keep_states else None)
+    if failure is not None:
+        tf, msg, yf = failure
+        culprit = _culprit(prob, tf, np.asarray(yf, float), scale)
+        raise IntegrationError(
+            f"integration failed at t = {tf:.6g} s of {t_end:g} s: {msg}; {culprit}",
+            file=ct.file, where=f"scenario {sc.name!r}", t_reached=float(tf), state=culprit, partial=res)
+    return res
+
+
+def _culprit(prob, t, y, scale) -> str:
+    names = prob.ct.states
+    bad = [names[i] for i in range(len(y)) if not np.isfinite(y[i])]
+    if bad:
+        return f"non-finite state(s): {', '.join(bad[:5])}"
+    from hpsnet.core.tables import pop_range_error
+
+    pop_range_error()
+    try:
+        with np.errstate(all="ignore"):
+            f = prob.rhs(t, y)
+    except Exception:  # noqa: BLE001 - diagnostics only
+        f = None
+    table_err = pop_range_error()      # a lookup table evaluated outside with extrapolation = "error"
+    if table_err is not None:
+        return ": ".join(p for p in (table_err.where, table_err.message) if p)
+    if f is not None:
+        badf = [names[i] for i in range(len(f)) if not np.isfinite(f[i])]
+        if badf:
+            return f"non-finite derivative of: {', '.join(badf[:5])}"
+    i = int(np.argmax(np.abs(y) / scale))
+    msg = f"largest state relative to its scale: {names[i]} = {y[i]:.4g}"
+    if f is not None:
+        j = int(np.argmax(np.abs(f) / scale))
+        msg += f"; fastest-changing: {names[j]} (d/dt = {f[j]:.4g})"
+    return msg
+
+
+def simulate(path, scenario: str | None = None, *, t_end: float | None = None, values: dict | None = None,
+             use_cache: bool = True, progress=None, method: str | None = None, rk4_step: float | None = None) -> Result:
+    """Simulate a model file under a scenario.  ``values``: parameter overrides (by symbol name) on top of the file."""
+    ct = compiled(path, scenario, t_end=t_end, use_cache=use_cache)
+    prob = ct.problem(ct.param_vector(values))
+    return integrate(prob, ct.scenario, progress=progress, method=method, rk4_step=rk4_step)

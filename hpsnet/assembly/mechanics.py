@@ -1,0 +1,454 @@
+"""Symbolic assembly of the mechanical network: M, C, K and the load vector.
+
+From a loaded :class:`~hpsnet.model.model.Model`:
+
+1. every component writes its equations (port flows, ideal constraints) in
+   node symbols (x, v, a per node);
+2. the node balances r(x, v, a, t) = Σ flows into components = 0 give the
+   node-space matrices M_q = ∂r/∂a, C_q = ∂r/∂v, K_q = ∂r/∂x and the load
+   F_q = −r(0, 0, 0, t) (flows marked ``linear=False`` -- friction -- are kept
+   apart for the time domain);
+3. ideal constraints (transformers, grounds, prescribed motion) G·x = g(t) are
+   solved for as many node coordinates as they fix, preferring nodes without
+   inertia (row reduction with massless columns first): x = T·u + x_p(t).
+   Projecting with Tᵀ (d'Alembert: reactions do no virtual work) gives
+   M = TᵀM_qT, C = TᵀC_qT, K = TᵀK_qT, F = Tᵀ(F_q − K_q x_p − C_q ẋ_p − M_q ẍ_p);
+   A constraint that is NONLINEAR in the node potentials (a configuration-dependent transformer, e.g. a
+   variable-ratio gear φ − G(x) = 0) is allowed when it is explicit in one node, ``a·x_j − f(others) = 0``
+   with ``a`` free of potentials and ``x_j`` not in ``f``: ``x_j = f/a`` is substituted first (nodes
+   without inertia preferred), then the linear path runs with that constraint linearised at x = 0 (node
+   j pivoted first), and the exact ``x_j = f(X(u))/a`` replaces the linearisation in
+   ``node_coords_exact`` (the time domain: velocities J(u)·u̇, accelerations J·ü + J̇·u̇).  M, C, K,
+   ``node_coords`` and the contributions are then the linearisation at u = 0 (unloaded), so every linear
+   analysis runs unchanged there; ``configuration`` holds the symbols of the linearisation about any
+   static configuration (:func:`_configuration`, used by ``hpsnet modal --at``).  Models whose
+   constraints are all linear take exactly the former path;
+4. a remaining coordinate with no inertia (e.g. a node between two springs in
+   series) is **condensed statically** when it carries only stiffness -- exact,
+   since such a node has no dynamics of its own; if it carries damping,
+   friction or a load it is **rejected** with a message naming the node,
+   because condensing it would need a frequency-dependent element (the user
+   should add a small inertia or remove the damper).
+
+The remaining coordinates are the DOFs, each named after the inertia/mass
+component on its node (``wheel``) or ``component.internal`` for an internal
+node (``tyre_L.patch``), ordered as those components appear in the file.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from hpsnet.core.errors import ModelError
+from .flatten import flatten
+from hpsnet.model.model import Model
+from .symbolic import jacobian
+
+
+@dataclass
+class MechanicalSystem:
+    model_name: str
+    dofs: list[str]
+    kinds: list[str]                 # "rot" / "trans" per DOF
+    u: Any                           # sympy column of DOF coordinates
+    ud: Any
+    udd: Any
+    M: Any
+    C: Any
+    K: Any
+    F: Any                           # load vector (in t and parameters)
+    params: list[Any]                # parameter symbols, in model order
+    values: dict[str, float]         # parameter name -> SI value
+    t: Any
+    node_coords: dict[str, Any]      # node id -> expression in u (and t)
+    contributions: dict[str, list[tuple[str, Any]]] = field(default_factory=dict)  # dof -> [(component, flow expr)]
+    nonlinear: Any = None            # projected nonlinear flow vector (friction), in u, ud, t
+    condensed: list[str] = field(default_factory=list)
+    #: exact node coordinates X(u, t) when a configuration-dependent constraint was eliminated (else None:
+    #: ``node_coords`` is exact); ``node_coords``, M, C, K are then the linearisation at u = 0 (unloaded)
+    node_coords_exact: dict[str, Any] | None = None
+    #: the symbols of the linearisation about a static configuration (see :func:`_configuration`), or None
+    configuration: dict | None = None
+
+    @property
+    def configuration_dependent(self) -> bool:
+        """True when a constraint is nonlinear in the node potentials (M, C, K depend on the configuration)."""
+        return self.node_coords_exact is not None
+
+    def symbol(self, name: str):
+        for p in self.params:
+            if p.name == name:
+                return p
+        raise KeyError(name)
+
+
+def collect(model: Model):
+    """The raw node-space data of the time-domain equations (from the flattening step):
+    ``(t, psym, node_syms, flows, constraints)`` with ``flows[node] = [(component, expr, linear)]``
+    and ``constraints = [(component, expr)]``."""
+    fl = flatten(model)
+    flows: dict[str, list] = {nid: [] for nid in model.nodes}
+    constraints: list[tuple[str, Any]] = []
+    for cname, rec in fl.context("time").items():
+        for node, e, lin in rec.flows:
+            flows[node].append((cname, e, lin))
+        for c in rec.constraints:
+            constraints.append((cname, c))
+    return fl.t, fl.psym, fl.node_syms, flows, constraints
+
+
+def assemble(model: Model) -> MechanicalSystem:
+    """The mechanical system of ``model`` (derived once per model object)."""
+    return flatten(model).memo("mechanics", lambda: _assemble(model))
+
+
+def _assemble(model: Model) -> MechanicalSystem:
+    import sympy as sp
+
+    t, psym, node_syms, flows, constraints = collect(model)
+    mech = [nid for nid in model.nodes if model.node_kind[nid].mechanical]
+    if not mech:
+        raise model.error("the model has no mechanical node, hence no degree of freedom")
+    X = sp.Matrix([node_syms[n][0] for n in mech])
+    V = sp.Matrix([node_syms[n][1] for n in mech])
+    A = sp.Matrix([node_syms[n][2] for n in mech])
+    zero = {s: 0 for s in list(X) + list(V) + list(A)}
+    # the mechanical subsystem alone: non-mechanical potentials (pressures) and component
+    # internal variables are set to zero -- the hydraulic forces are external loads (thesis 4.2)
+    mech_set = set(X) | set(V) | set(A) | set(psym.values()) | {t}
+    r = sp.Matrix([sum((e for (_, e, lin) in flows[n] if lin), sp.Integer(0)) for n in mech])
+    others = {s: 0 for e in r for s in e.free_symbols if s not in mech_set}
+    if others:
+        r = r.xreplace(others)
+    Mq = jacobian(r, list(A)).xreplace(zero)
+    Cq = jacobian(r, list(V)).xreplace(zero)
+    Kq = jacobian(r, list(X)).xreplace(zero)
+    Fq = -r.xreplace(zero)
+
+    # which nodes carry inertia, and which component gives it
+    carrier: dict[str, str] = {}
+    for i, n in enumerate(mech):
+        if Mq[i, i] != 0:
+            for cname, e, lin in flows[n]:
+                if lin and sp.diff(e, node_syms[n][2]) != 0:
+                    carrier[n] = cname
+                    break
+    if not carrier:
+        raise model.error("the model has no inertia or mass, hence no degree of freedom")
+
+    # ideal constraints among mechanical nodes
+    cons = [(c, e) for (c, e) in constraints if e.free_symbols & set(X)]
+    for c, e in constraints:
+        if not (e.free_symbols & set(X)):
+            raise model.error(f"a constraint of component {c!r} involves no mechanical node: {e}")
+    comp_order = {c: i for i, c in enumerate(model.components)}
+    # configuration-dependent (nonlinear) constraints explicit in one node, a*x_j - f(others) = 0:
+    # x_j = f/a is substituted first; their linearisation at x = 0 takes part in the linear path below
+    # (node j pivoted first), and x_j = f(x(u))/a exactly replaces it in the node coordinates afterwards
+    offsets: list = []
+    explicit: list = []
+    if any(_is_nonlinear(e, X) for (_, e) in cons):
+        cons, offsets = _offset_prescribed(cons, t)
+        cons, explicit = _explicit_eliminations(model, cons, X, mech, carrier, t)
+    massless = [i for i, n in enumerate(mech) if n not in carrier]
+    massive = sorted((i for i, n in enumerate(mech) if n in carrier), key=lambda i: -comp_order[carrier[mech[i]]])
+    perm = massless + massive
+    if explicit:
+        first = [j for (_, j, _) in explicit]
+        perm = first + [i for i in perm if i not in first]
+    n_all = len(mech)
+    if cons:
+        G = jacobian([e for (_, e) in cons], list(X))
+        if any(g.free_symbols & (set(X) | set(V) | set(A)) for g in G):
+            raise model.error("nonlinear constraints are not supported in linear analysis")
+        g0 = sp.Matrix([-e.xreplace({s: 0 for s in X}) for (_, e) in cons])
+        aug = G[:, perm].row_join(g0)
+        # entries are parameter products (1, -N, -l): no simplification needed, and it is the slow part
+        R, piv = aug.rref(simplify=False, iszerofunc=lambda e: e == 0 if not e.is_number else bool(e.is_zero))
+        R = R.applyfunc(sp.cancel)
+        if len(perm) in piv:
+            raise model.error("the constraints (grounds, transformers, prescribed motions) contradict each other")
+        pivots = [perm[p] for p in piv]
+        if explicit and any(perm.index(j) not in piv for (_, j, _) in explicit):  # pragma: no cover - j is pivoted first
+            raise model.error("internal: a node eliminated by a configuration-dependent constraint is no pivot")
+    else:
+        R, piv, pivots = None, (), []
+    free = [i for i in perm if i not in pivots]
+    free.sort()
+    # x = T u + xp
+    T = sp.zeros(n_all, len(free))
+    xp = sp.zeros(n_all, 1)
+    for k, i in enumerate(free):
+        T[i, k] = 1
+    for row, pcol in enumerate(piv):
+        i = perm[pcol]
+        for k, j in enumerate(free):
+            coef = R[row, perm.index(j)]
+            if coef != 0:
+                T[i, k] = -coef
+        xp[i] = R[row, len(perm)]
+    xp_static = xp
+    if offsets:          # the prescribed motions' offsets exist for the static configuration only (see _configuration)
+        xp = xp.xreplace({o: 0 for o in offsets})
+
+    Mu = T.T * Mq * T
+    Cu = T.T * Cq * T
+    Ku = T.T * Kq * T
+    xpd = xp.diff(t)
+    Fu = T.T * (Fq - Kq * xp - Cq * xpd - Mq * xpd.diff(t))
+
+    # DOF names and the massless coordinates to condense
+    names = []
+    mass_idx, cond_idx = [], []
+    for k, i in enumerate(free):
+        n = mech[i]
+        if n in carrier:
+            cname = carrier[n]
+            comp = model.components[cname]
+            internal = [iname for iname in comp.internal if model.port_node[(cname, iname)] == n]
+            names.append(f"{cname}.{internal[0]}" if internal else cname)
+            mass_idx.append(k)
+        else:
+            names.append(n)
+            cond_idx.append(k)
+    if not mass_idx:
+        raise model.error("every inertia is fixed by constraints: the model has no degree of freedom")
+    nonlin_q = sp.Matrix([sum((e for (_, e, lin) in flows[n] if not lin), sp.Integer(0)) for n in mech])
+
+    # express node coordinates in the DOF symbols
+    dof_order = sorted(mass_idx, key=lambda k: (comp_order[carrier[mech[free[k]]]], names[k]))
+    u = sp.Matrix([sp.Symbol(names[k]) for k in dof_order])
+    ud = sp.Matrix([sp.Symbol(names[k] + "'") for k in dof_order])
+    udd = sp.Matrix([sp.Symbol(names[k] + "''") for k in dof_order])
+    m_sel = dof_order
+    condensed_names = [names[k] for k in cond_idx]
+    if cond_idx:
+        s = cond_idx
+        for k in s:
+            if any(Mu[k, j] != 0 or Mu[j, k] != 0 for j in range(len(free))):
+                raise model.error(f"node {names[k]!r} has no inertia of its own but is coupled inertially", where=f"node {names[k]!r}")
+            if any(Cu[k, j] != 0 for j in range(len(free))):
+                raise model.error(
+                    f"node {names[k]!r} (ports {_ports_text(model, names[k])}) has no inertia but carries damping; "
+                    "hpsnet condenses massless nodes only when they carry stiffness alone -- add an Inertia/Mass there or remove the damper",
+                    where=f"node {names[k]!r}",
+                )
+            if Fu[k] != 0:
+                raise model.error(f"node {names[k]!r} (ports {_ports_text(model, names[k])}) has no inertia but carries a load; put the source on a node with inertia", where=f"node {names[k]!r}")
+        Tn = T.T * nonlin_q
+        for k in s:
+            if Tn[k] != 0:
+                raise model.error(f"node {names[k]!r} (ports {_ports_text(model, names[k])}) has no inertia but carries friction; add an Inertia/Mass there", where=f"node {names[k]!r}")
+        Kss = Ku.extract(s, s)
+        if Kss.det() == 0:
+            raise model.error(f"node(s) {', '.join(repr(names[k]) for k in s)} have no inertia and are held by no stiffness (floating)", where=f"node {names[s[0]]!r}")
+        Kms = Ku.extract(m_sel, s)
+        Ksm = Ku.extract(s, m_sel)
+        Kss_inv = Kss.inv()
+        Kmm = Ku.extract(m_sel, m_sel) - Kms * Kss_inv * Ksm
+        Mm = Mu.extract(m_sel, m_sel)
+        Cm = Cu.extract(m_sel, m_sel)
+        Fm = Fu.extract(m_sel, [0])
+        # u_s = -Kss^-1 Ksm u_m
+        Ts = sp.zeros(len(free), len(m_sel))
+        for a, k in enumerate(m_sel):
+            Ts[k, a] = 1
+        cond = -Kss_inv * Ksm
+        for a, k in enumerate(s):
+            for b in range(len(m_sel)):
+                Ts[k, b] = cond[a, b]
+        Tfull = T * Ts
+        Kmm = Kmm.applyfunc(sp.cancel)
+    else:
+        Mm, Cm, Kmm, Fm = Mu.extract(m_sel, m_sel), Cu.extract(m_sel, m_sel), Ku.extract(m_sel, m_sel), Fu.extract(m_sel, [0])
+        Ts = sp.zeros(len(free), len(m_sel))
+        for a, k in enumerate(m_sel):
+            Ts[k, a] = 1
+        Tfull = T * Ts
+    xq = Tfull * u + xp
+    vq = Tfull * ud + xpd
+    aq = Tfull * udd + xpd.diff(t)
+    sub = {}
+    for i, n in enumerate(mech):
+        sub[node_syms[n][0]] = xq[i]
+        sub[node_syms[n][1]] = vq[i]
+        sub[node_syms[n][2]] = aq[i]
+    node_coords = {n: xq[i] for i, n in enumerate(mech)}
+    node_coords_exact, configuration = None, None
+    if explicit:
+        for k in cond_idx:
+            _check_condensed_exact(model, mech[free[k]], mech, X, explicit, flows, node_syms)
+        node_coords_exact, configuration = _configuration(
+            model, mech, X, V, A, t, r, Mq, Cq, Kq, explicit, offsets, list(u), xq, Tfull * u + xp_static)
+    contributions: dict[str, list] = {nm.name: [] for nm in u}
+    per_comp: dict[str, Any] = {}
+    for i, n in enumerate(mech):
+        for cname, e, lin in flows[n]:
+            vec = per_comp.setdefault(cname, sp.zeros(n_all, 1))
+            vec[i] += e
+    for cname, vec in per_comp.items():
+        proj = Tfull.T * vec.xreplace(sub)
+        for a, nm in enumerate(u):
+            if proj[a] != 0:
+                contributions[nm.name].append((cname, proj[a]))
+    nonlinear = (Tfull.T * nonlin_q.xreplace(sub))
+    kinds = []
+    for k in dof_order:
+        kinds.append(model.node_kind[mech[free[k]]].name)
+    return MechanicalSystem(
+        model_name=model.name,
+        dofs=[s.name for s in u],
+        kinds=kinds,
+        u=u, ud=ud, udd=udd,
+        M=Mm, C=Cm, K=Kmm, F=Fm,
+        params=[psym[n] for n in model.symbols],
+        values=dict(model.symbols),
+        t=t,
+        node_coords=node_coords,
+        contributions=contributions,
+        nonlinear=nonlinear,
+        condensed=condensed_names,
+        node_coords_exact=node_coords_exact,
+        configuration=configuration,
+    )
+
+
+def _ports_text(model: Model, nid: str) -> str:
+    return ", ".join(f"{c}.{p}" for c, p in model.nodes.get(nid, []))
+
+
+# --------------------------------------------------------------------------- configuration-dependent constraints
+def _is_nonlinear(e, X) -> bool:
+    """True when the constraint expression ``e`` is nonlinear in the node potentials ``X``."""
+    import sympy as sp
+
+    xs = set(X)
+    return any(sp.diff(e, x).free_symbols & xs for x in e.free_symbols & xs)
+
+
+def _offset_prescribed(cons, t):
+    """Each time-dependent constraint (a prescribed motion) gets an offset symbol ``e + s_k``: the offsets
+    are free in the static configuration (the source takes up the position that relaxes its springs) and zero
+    everywhere else."""
+    import sympy as sp
+
+    out, offsets = [], []
+    for c, e in cons:
+        if t in e.free_symbols:
+            o = sp.Symbol(f"{c}@offset{len(offsets)}")
+            offsets.append(o)
+            e = e + o
+        out.append((c, e))
+    return out, offsets
+
+
+def _explicit_eliminations(model, cons, X, mech, carrier, t):
+    """Eliminate the nonlinear constraints that are explicit in one node, ``a·x_j − f(others) = 0`` (``a``
+    free of node potentials, ``x_j`` not in ``f``), preferring nodes without inertia.  Returns the remaining
+    constraints -- the linear ones, with ``x_j`` substituted, plus each eliminated constraint linearised at
+    x = 0 -- and ``[(component, j, f_j)]`` with ``x_j = f_j`` exactly (``f_j`` free of eliminated nodes)."""
+    import sympy as sp
+
+    xs = list(X)
+    done: list = []
+    cons = list(cons)
+    while True:
+        k = next((k for k, (_, e) in enumerate(cons) if _is_nonlinear(e, xs)), None)
+        if k is None:
+            break
+        cname, e = cons.pop(k)
+        cand = []
+        for j, xj in enumerate(xs):
+            if xj not in e.free_symbols:
+                continue
+            a = sp.diff(e, xj)
+            if a == 0 or a.free_symbols & set(xs):
+                continue
+            cand.append((mech[j] in carrier, j, a))
+        if not cand:
+            raise model.error(
+                f"the constraint of component {cname!r} is nonlinear in the node potentials and explicit in no node "
+                "(a*x_j - f(other potentials) = 0 with a constant): not supported", where=f"component {cname!r}")
+        cand.sort(key=lambda c: (c[0], c[1]))
+        _, j, a = cand[0]
+        fj = -e.xreplace({xs[j]: 0}) / a
+        sub = {xs[j]: fj}
+        cons = [(c, ee.xreplace(sub)) for (c, ee) in cons]
+        done = [(c, jj, ff.xreplace(sub)) for (c, jj, ff) in done]
+        done.append((cname, j, fj))
+        # inertia on the eliminated node is carried by the nodes it follows: name their DOFs after it
+        if mech[j] in carrier:
+            for i, xi in enumerate(xs):
+                if xi in fj.free_symbols and mech[i] not in carrier:
+                    carrier[mech[i]] = carrier[mech[j]]
+    zero = {x: 0 for x in xs}
+    lin = []
+    for cname, j, fj in done:
+        f0 = fj.xreplace(zero)
+        if f0 != 0 and not (f0.free_symbols - {t}):      # a numeric offset (G(0) of a table is 0): drop an exact 0
+            try:
+                if float(f0.evalf()) == 0.0:
+                    f0 = sp.Integer(0)
+            except (TypeError, ValueError):
+                pass
+        row = xs[j] - f0
+        for x in fj.free_symbols & set(xs):
+            row -= sp.diff(fj, x).xreplace(zero) * x
+        lin.append((cname, row))
+    return cons + lin, done
+
+
+def _check_condensed_exact(model, node, mech, X, explicit, flows, node_syms):
+    """A massless node condensed statically must not take part in a configuration-dependent constraint
+    (its condensation, linear, would not be exact)."""
+    xk = node_syms[node][0]
+    elim = {X[j] for (_, j, _) in explicit}
+    for cname, j, fj in explicit:
+        touches = xk in fj.free_symbols or any(e.free_symbols & elim for (_, e, _) in flows[node])
+        if touches:
+            raise model.error(
+                f"node {node!r} (ports {_ports_text(model, node)}) has no inertia and is coupled to the configuration-"
+                f"dependent constraint of component {cname!r}; add an Inertia/Mass there", where=f"node {node!r}")
+
+
+def _configuration(model, mech, X, V, A, t, r, Mq, Cq, Kq, explicit, offsets, u, xq, xq_static):
+    """Exact node coordinates and the symbols of the linearisation about a static configuration.
+
+    ``X(u)``: the linear path's coordinates with each eliminated node replaced by ``f_j(X(u))``.  With the
+    prescribed motions' offsets ``s`` free, the static node forces ``ρ = r(X(u, s), 0, 0, t=0)`` (linear flows,
+    loads at t = 0) and ``J = ∂X/∂u``: the static equations are ``Jᵀρ = 0`` (one per DOF) and
+    ``(∂X/∂s)ᵀρ = 0`` (the sources relax their springs); about a static point, ``M = JᵀM_qJ``,
+    ``C = JᵀC_qJ`` and ``K = ∂(Jᵀρ)/∂u = JᵀK_qJ + Σ_k (∂J/∂u_k)ᵀρ`` -- the last term is the geometric
+    stiffness of the static load (``K_el = JᵀK_qJ`` is kept to report it)."""
+    import sympy as sp
+
+    idx = {j: f for (_, j, f) in explicit}
+    elim = {X[j] for j in idx}
+
+    def exact(xv):
+        lin = {X[i]: xv[i] for i in range(len(mech)) if X[i] not in elim}
+        out = list(xv)
+        for j, f in idx.items():
+            out[j] = f.xreplace(lin)
+        return sp.Matrix(out)
+
+    Xe = exact(xq)
+    Xs = exact(xq_static)
+    node_coords_exact = {n: Xe[i] for i, n in enumerate(mech)}
+    J = jacobian(list(Xs), u)
+    Js = jacobian(list(Xs), offsets) if offsets else sp.zeros(len(mech), 0)
+    sub = {X[i]: Xs[i] for i in range(len(mech))}
+    sub.update({v: 0 for v in V})
+    sub.update({a: 0 for a in A})
+    sub[t] = 0
+    rho = r.xreplace(sub)
+    R = J.T * rho
+    static = list(R) + list(Js.T * rho)
+    q = list(u) + list(offsets)
+    cfg = {
+        "u": list(u), "offsets": list(offsets), "q": q,
+        "static": sp.Matrix(static), "static_jac": jacobian(static, q),
+        "M": J.T * Mq * J, "C": J.T * Cq * J, "K": jacobian(list(R), list(u)), "K_el": J.T * Kq * J,
+        "X": Xs, "components": [c for (c, _, _) in explicit],
+    }
+    return node_coords_exact, cfg
