@@ -2,7 +2,7 @@
 extrapolation, evaluated with analytic derivatives of any order.
 
 A component declares a table parameter with ``Param(unit, table=(axis units...))``; the model
-file gives it inline or as a CSV file next to the model (:func:`from_spec`)::
+file gives it inline or as a CSV file next to the model (:func:`hpsnet.core.table_reading.from_spec`)::
 
     ratio = { x = [-0.06, 0.0, 0.06], y = [7.2e-3, 6.0e-3, 7.2e-3], x_unit = "m", unit = "m/rad",
               interpolation = "pchip", extrapolation = "hold" }
@@ -22,7 +22,9 @@ Horner; arrays: numpy), for the generated code (:mod:`hpsnet.assembly.codegen`) 
 * extrapolation: ``hold`` (the end value, zero derivatives outside), ``linear`` (the tangent at
   the end) or ``error`` (a :class:`~hpsnet.core.errors.ModelError` naming the table and the value).
 * 1-D: :meth:`Table.recip_integral` G(x) = ∫_0^x dξ/N(ξ) (Gauss–Legendre per segment, analytic
-  outside the table) and :meth:`Table.recip_integral_inverse` G⁻¹ (safeguarded Newton).
+  outside the table) and :meth:`Table.recip_integral_inverse` G⁻¹ (safeguarded Newton), in
+  :mod:`hpsnet.core.table_integral`.
+* Reading a model file's table entry (inline or CSV, units converted): :mod:`hpsnet.core.table_reading`.
 
 Tables register themselves by :attr:`Table.key` (name and content digest), the name by which
 generated code calls them (``_tables[key]``); unpickling a table registers it too.  This module
@@ -31,24 +33,18 @@ sympy side is :mod:`hpsnet.model.table_functions`.
 """
 from __future__ import annotations
 
-import csv
 import hashlib
 import math
 from bisect import bisect_right
-from pathlib import Path
 
 import numpy as np
 
 from .errors import ModelError
+from .table_integral import ReciprocalIntegral
 
 INTERPOLATIONS_1D = ("linear", "pchip", "akima", "makima", "cubic")
 INTERPOLATIONS_2D = ("linear", "cubic", "pchip")
 EXTRAPOLATIONS = ("hold", "linear", "error")
-
-#: Gauss–Legendre nodes on [0, 1] for the integral of the reciprocal (exact for degree 39)
-_GL_N = 20
-#: the most quadrature sub-intervals of one table's ∫ dx/N (see Table._recip_prep)
-_SUB_BUDGET = 4096
 
 #: every table loaded in this process, by key (generated code resolves its tables here when the
 #: compiling caller gives none)
@@ -76,11 +72,12 @@ def pop_range_error() -> "ModelError | None":
     return err
 
 
-def _fmt(v: float) -> str:
+def fmt(v: float) -> str:
+    """A table value in messages."""
     return f"{v:.6g}"
 
 
-class Table:
+class Table(ReciprocalIntegral):
     """A 1-D table N(x) or a 2-D table N(x, x2), SI data.
 
     ``name``: how it is shown (``"gear.ratio"``); ``axes``: one or two strictly increasing 1-D
@@ -151,8 +148,8 @@ class Table:
             dec = np.flatnonzero(np.diff(a) <= 0)
             if dec.size:
                 i = int(dec[0])
-                raise self.error(f"axis {an} must be strictly increasing: {an}[{i}] = {_fmt(a[i])}, "
-                                 f"{an}[{i + 1}] = {_fmt(a[i + 1])}")
+                raise self.error(f"axis {an} must be strictly increasing: {an}[{i}] = {fmt(a[i])}, "
+                                 f"{an}[{i + 1}] = {fmt(a[i + 1])}")
         want = tuple(len(a) for a in self.axes)
         if self.values.shape != want:
             if self.ndim == 1:
@@ -175,10 +172,10 @@ class Table:
         v = self.values
         if positive and not (v > 0).all():
             i = tuple(int(k) for k in np.argwhere(~(v > 0))[0])
-            raise self.error(f"must be positive: y[{', '.join(map(str, i))}] = {_fmt(v[i])} {self.unit}")
+            raise self.error(f"must be positive: y[{', '.join(map(str, i))}] = {fmt(v[i])} {self.unit}")
         if nonnegative and not (v >= 0).all():
             i = tuple(int(k) for k in np.argwhere(~(v >= 0))[0])
-            raise self.error(f"must not be negative: y[{', '.join(map(str, i))}] = {_fmt(v[i])} {self.unit}")
+            raise self.error(f"must not be negative: y[{', '.join(map(str, i))}] = {fmt(v[i])} {self.unit}")
 
     # ------------------------------------------------------------------ preparation
     def _prepared(self):
@@ -222,13 +219,18 @@ class Table:
             acc = acc * dx + c
         return acc
 
+    def range_error(self, message: str) -> ModelError:
+        """The error of an evaluation outside the table (``extrapolation = "error"``), remembered for
+        :func:`pop_range_error`."""
+        err = self.error(message)
+        _LAST_RANGE_ERROR[:] = [err]
+        return err
+
     def _outside(self, v, lo, hi, axis: int = 0):
         an = ("x", "x2")[axis]
         u = self.axis_units[axis] if axis < len(self.axis_units) else ""
-        err = self.error(f"{an} = {_fmt(v)}{' ' + u if u else ''} is outside the table [{_fmt(lo)}, {_fmt(hi)}] "
-                         f"(extrapolation = \"error\")")
-        _LAST_RANGE_ERROR[:] = [err]
-        return err
+        return self.range_error(f"{an} = {fmt(v)}{' ' + u if u else ''} is outside the table [{fmt(lo)}, {fmt(hi)}] "
+                                f"(extrapolation = \"error\")")
 
     def _scalar1(self, x: float, nu: int) -> float:
         prep = self._prepared()
@@ -434,182 +436,6 @@ class Table:
             x, y = float(x), float(y)
         return self._eval2(x, y, nux, nuy)
 
-    # ------------------------------------------------------------------ ∫ dx / N (1-D)
-    def _require_1d(self, what: str):
-        if self.ndim != 1:
-            raise self.error(f"{what} is defined for 1-D tables only")
-
-    def _recip_prep(self):
-        """Cumulative G at the breakpoints, with G(0) = 0; checks that N has no zero."""
-        prep = self._prepared()
-        if "G" in prep:
-            return prep
-        self._require_1d("the integral of the reciprocal")
-        x = prep["x"]
-        pp = prep["pp"]
-        roots = pp.roots(extrapolate=False, discontinuity=False)
-        roots = roots[np.isfinite(roots)]
-        vals = self.values
-        if roots.size or not ((vals > 0).all() or (vals < 0).all()):
-            z = float(roots[0]) if roots.size else float(x[np.argmin(np.abs(vals))])
-            raise self.error(f"the integral of 1/{self.name} needs a table without zeros; it is 0 near x = {_fmt(z)}")
-        t, w = np.polynomial.legendre.leggauss(_GL_N)
-        prep["gl"] = ((t + 1) / 2, w / 2)
-        prep["gl_l"] = (((t + 1) / 2).tolist(), (w / 2).tolist())
-        # A sub-grid on which Gauss-Legendre is converged to round-off: 1/N of a cubic with a complex zero
-        # close to its cell (a dip towards 0 between knots) is far from a degree-39 polynomial over the whole
-        # cell, and an unconverged rule would make G' differ from 1/N -- the constraint's velocity from the
-        # derivative of its position.  Cells are halved until halving no longer changes the integral.
-        sx, sseg, sval = [float(x[0])], [], []
-        for k in range(len(x) - 1):
-            cell = self._seg_int(prep, k, float(x[k]), float(x[k + 1]))
-            stack = [(float(x[k]), float(x[k + 1]), cell, 0)]
-            while stack:
-                a, b, whole, depth = stack.pop()
-                m = 0.5 * (a + b)
-                left, right = self._seg_int(prep, k, a, m), self._seg_int(prep, k, m, b)
-                # converged when halving changes it by no more than round-off (~1e-15 of the cell's integral);
-                # bisection refines only next to a near-zero of N, but a budget bounds any pathological case
-                if (depth >= 30 or len(sval) + len(stack) >= _SUB_BUDGET
-                        or abs(left + right - whole) <= 1e-14 * max(abs(left + right), abs(cell) * (b - a) / (x[k + 1] - x[k]))):
-                    sx.append(b)
-                    sseg.append(k)
-                    sval.append(left + right)
-                else:
-                    stack.append((m, b, right, depth + 1))      # popped after the left half: ascending order
-                    stack.append((a, m, left, depth + 1))
-        G = np.concatenate([[0.0], np.cumsum(sval)])
-        prep["sx"], prep["sseg"], prep["nsub"] = sx, sseg, len(sseg)
-        # shift so that G(0) = 0
-        prep["G"] = G              # provisional (for _G_raw)
-        g0 = self._G_raw(prep, 0.0)
-        prep["G"] = G - g0
-        prep["Gl"] = prep["G"].tolist()
-        return prep
-
-    def _seg_int(self, prep, i: int, a: float, b: float) -> float:
-        """∫_a^b dξ / p_i(ξ) within segment i (Gauss–Legendre)."""
-        if a == b:
-            return 0.0
-        tl, wl = prep["gl_l"]
-        xi0 = prep["xl"][i]
-        coef = prep["cl"][0][i]
-        L = b - a
-        acc = 0.0
-        for t, w in zip(tl, wl):
-            d = a + t * L - xi0
-            p = 0.0
-            for c in coef:
-                p = p * d + c
-            acc += w / p
-        return acc * L
-
-    def _G_raw(self, prep, x: float) -> float:
-        """G(x) relative to G(x0) = G[0] of prep["G"]."""
-        x0, xn = prep["x0"], prep["xn"]
-        G = prep["G"]
-        if x < x0 or x > xn:
-            if self.extrapolation == "error":
-                raise self._outside(x, x0, xn)
-            end, i, k = (x0, 0, 0) if x < x0 else (xn, prep["nseg"] - 1, len(G) - 1)
-            dxe = end - prep["xl"][i]
-            a = self._poly1(prep, i, dxe, 0)
-            d = x - end
-            if self.extrapolation == "linear":
-                b = self._poly1(prep, i, dxe, 1)
-                z = b * d / a
-                if abs(z) > 1e-12:
-                    if z <= -1.0:
-                        raise self.error(f"1/{self.name} extrapolated linearly has a pole before x = {_fmt(x)}")
-                    return float(G[k]) + math.log1p(z) / b
-            return float(G[k]) + d / a
-        if x != x:
-            return math.nan
-        j = min(bisect_right(prep["sx"], x) - 1, prep["nsub"] - 1)
-        return float(G[j]) + self._seg_int(prep, prep["sseg"][j], prep["sx"][j], x)
-
-    def recip_integral(self, x):
-        """G(x) = ∫_0^x dξ / N(ξ) (1-D; scalar or array)."""
-        prep = self._recip_prep()
-        if isinstance(x, (int, float)):
-            return self._G_raw(prep, float(x))
-        xa = np.asarray(np.real(x), dtype=float)
-        if xa.ndim == 0:
-            return self._G_raw(prep, float(xa))
-        return np.array([self._G_raw(prep, float(v)) for v in xa.ravel()]).reshape(xa.shape)
-
-    def _H_scalar(self, phi: float) -> float:
-        prep = self._recip_prep()
-        if phi != phi:
-            return math.nan
-        G = prep["Gl"]
-        inc = G[-1] > G[0]
-        x0, xn = prep["x0"], prep["xn"]
-        xl = prep["xl"]
-        lo_g, hi_g = (G[0], G[-1]) if inc else (G[-1], G[0])
-        if phi < lo_g or phi > hi_g:
-            if self.extrapolation == "error":
-                err = self.error(f"G = {_fmt(phi)} is outside the range of the integral of 1/{self.name} over the table "
-                                 f"[{_fmt(lo_g)}, {_fmt(hi_g)}] (extrapolation = \"error\")")
-                _LAST_RANGE_ERROR[:] = [err]
-                raise err
-            left = (phi < G[0]) if inc else (phi > G[0])
-            end, i, k = (x0, 0, 0) if left else (xn, prep["nseg"] - 1, len(G) - 1)
-            dxe = end - xl[i]
-            a = self._poly1(prep, i, dxe, 0)
-            dg = phi - G[k]
-            if self.extrapolation == "linear":
-                b = self._poly1(prep, i, dxe, 1)
-                if abs(b * dg) > 1e-12:
-                    return end + a * math.expm1(b * dg) / b
-            return end + a * dg
-        # the sub-interval of the quadrature grid: G monotone at its points
-        if inc:
-            j = bisect_right(G, phi) - 1
-        else:
-            j = len(G) - 1 - bisect_right(G[::-1], phi)
-        j = min(max(j, 0), prep["nsub"] - 1)
-        i = prep["sseg"][j]
-        a, b = prep["sx"][j], prep["sx"][j + 1]
-        ga = G[j]
-        # Newton from the cubic Hermite guess of x(G) (end slopes dx/dG = N), kept inside [a, b]
-        gb = G[j + 1]
-        dg = gb - ga
-        if dg != 0:
-            s_ = (phi - ga) / dg
-            na, nb = self._poly1(prep, i, a - xl[i], 0), self._poly1(prep, i, b - xl[i], 0)
-            s2, s3 = s_ * s_, s_ * s_ * s_
-            x = (a * (2 * s3 - 3 * s2 + 1) + b * (-2 * s3 + 3 * s2)
-                 + dg * (na * (s3 - 2 * s2 + s_) + nb * (s3 - s2)))
-            x = min(max(x, a), b)
-        else:
-            x = (a + b) / 2
-        for _ in range(60):
-            r = ga + self._seg_int(prep, i, a, x) - phi
-            n = self._poly1(prep, i, x - xl[i], 0)
-            step = r * n
-            xn_ = x - step
-            if abs(step) <= 1e-8 * (b - a) and a <= xn_ <= b:
-                return xn_                  # quadratic convergence: the next correction is below round-off
-            if xn_ < a:
-                xn_ = (a + x) / 2
-            elif xn_ > b:
-                xn_ = (b + x) / 2
-            if abs(xn_ - x) <= 4e-16 * max(abs(x), abs(b - a)):
-                return xn_
-            x = xn_
-        return x
-
-    def recip_integral_inverse(self, phi):
-        """G⁻¹(phi): the x with G(x) = phi (1-D; scalar or array)."""
-        self._recip_prep()
-        if isinstance(phi, (int, float)):
-            return self._H_scalar(float(phi))
-        pa = np.asarray(np.real(phi), dtype=float)
-        if pa.ndim == 0:
-            return self._H_scalar(float(pa))
-        return np.array([self._H_scalar(float(v)) for v in pa.ravel()]).reshape(pa.shape)
-
 
 def _hermite_s(s: float, h: float, nu: int, linear: bool):
     """Weights (value left, value right, slope left, slope right) of the cubic Hermite cell basis
@@ -655,195 +481,3 @@ def _hermite(s, h, nu: int, linear: bool, xp):
     if nu == 3:
         return [12 / h ** 3 * one, -12 / h ** 3 * one, 6 / h ** 2 * one, 6 / h ** 2 * one]
     return [zero.copy() for _ in range(4)]
-
-
-# =========================================================================== reading tables
-KEYS_1D = {"x", "y", "x_unit", "unit", "interpolation", "extrapolation", "file", "description"}
-KEYS_2D = KEYS_1D | {"x2", "x2_unit"}
-
-
-def _convert(values, given_unit: str | None, si_unit: str, what: str, error):
-    """Array ``values`` in ``given_unit`` as SI magnitudes of ``si_unit`` (pint; dimension checked)."""
-    arr = np.asarray(values, dtype=float)
-    if given_unit is None or given_unit.strip() == si_unit.strip():
-        return arr
-    if not isinstance(given_unit, str):
-        raise error(f"{what} must be a unit string, got {given_unit!r}")
-    from .quantity_text import check_quantity_text
-    from .units import registry, unit_quantity
-
-    check_quantity_text(given_unit, what=what)
-    ureg = registry()
-    try:
-        q = ureg.Quantity(arr, given_unit.strip() or "dimensionless")
-    except Exception as exc:
-        raise error(f"{what} = {given_unit!r} is not a unit ({exc})") from None
-    target = unit_quantity(si_unit)
-    if q.dimensionality != target.dimensionality:
-        raise error(f"{what} = {given_unit!r} has dimension {q.dimensionality}, expected {si_unit!r} "
-                    f"({target.dimensionality})")
-    try:
-        out = np.asarray(q.to_base_units().magnitude, float) / float(target.to_base_units().magnitude)
-    except Exception as exc:
-        raise error(f"{what} = {given_unit!r}: cannot convert ({exc})") from None
-    return out
-
-
-def _numbers(seq, what: str, error, *, nested: bool = False):
-    """A TOML array of numbers (or of arrays of numbers) as floats, with a one-line error otherwise."""
-    if not isinstance(seq, list):
-        raise error(f"{what} must be an array of numbers, got {type(seq).__name__}")
-    out = []
-    for i, v in enumerate(seq):
-        if nested:
-            out.append(_numbers(v, f"{what}[{i}]", error))
-            continue
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise error(f"{what}[{i}] = {v!r} is not a number")
-        try:
-            out.append(float(v))
-        except OverflowError:
-            raise error(f"{what}[{i}] is not a finite number") from None
-    return out
-
-
-def _read_csv(path: Path, shown: str, ndim: int, error):
-    """(axes, values) of a CSV table: 1-D two columns x, y (an optional header row of labels);
-    2-D the first row the x2 axis after a label cell, the first column the x axis.  ``#`` lines
-    are comments."""
-    from .files import read_bytes
-
-    try:
-        text = read_bytes(path).decode("utf-8-sig")
-    except FileNotFoundError:
-        raise error(f"table file {shown!r} does not exist") from None
-    except IsADirectoryError:
-        raise error(f"table file {shown!r} is a directory") from None
-    except OSError as exc:
-        raise error(f"cannot read table file {shown!r}: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise error(f"table file {shown!r} is not UTF-8 text") from None
-    rows = []
-    for lineno, row in enumerate(csv.reader(text.splitlines()), 1):
-        cells = [c.strip() for c in row]
-        if not cells or all(c == "" for c in cells) or cells[0].startswith("#"):
-            continue
-        rows.append((lineno, cells))
-    if not rows:
-        raise error(f"table file {shown!r} has no rows")
-
-    def num(lineno, col, cell):
-        try:
-            v = float(cell)
-        except ValueError:
-            raise error(f"{shown} line {lineno}, column {col}: {cell!r} is not a number") from None
-        return v
-
-    def is_num(cell):
-        try:
-            float(cell)
-            return True
-        except ValueError:
-            return False
-
-    if ndim == 1:
-        if not any(is_num(c) for c in rows[0][1]):
-            rows = rows[1:]            # a header row of labels
-        xs, ys = [], []
-        for lineno, cells in rows:
-            if len(cells) != 2:
-                raise error(f"{shown} line {lineno}: expected 2 columns (x, y), got {len(cells)}")
-            xs.append(num(lineno, 1, cells[0]))
-            ys.append(num(lineno, 2, cells[1]))
-        return [xs], ys
-    lineno, head = rows[0]
-    x2 = [num(lineno, k + 2, c) for k, c in enumerate(head[1:])]
-    xs, vals = [], []
-    for lineno, cells in rows[1:]:
-        if len(cells) != len(head):
-            raise error(f"{shown} line {lineno}: expected {len(head)} columns (x and {len(x2)} values), got {len(cells)}")
-        xs.append(num(lineno, 1, cells[0]))
-        vals.append([num(lineno, k + 2, c) for k, c in enumerate(cells[1:])])
-    return [xs, x2], vals
-
-
-def table_files(spec) -> list[str]:
-    """The CSV file a table entry names (``[]`` for an inline table)."""
-    if isinstance(spec, dict) and isinstance(spec.get("file"), str):
-        return [spec["file"]]
-    return []
-
-
-def from_spec(spec: dict, *, name: str, axis_units: tuple, unit: str, base_dir: Path, file: str | None,
-              where: str) -> Table:
-    """A :class:`Table` from a model-file entry (inline arrays or ``file = "....csv"``).
-
-    ``axis_units``/``unit``: the SI units the component declares; ``x_unit``, ``x2_unit`` and
-    ``unit`` in the entry say what the numbers are in (default: those SI units).  Every problem
-    is a one-line :class:`ModelError` at ``file``/``where``.
-    """
-    ndim = len(axis_units)
-
-    def error(msg):
-        return ModelError(msg, file=file, where=where)
-
-    allowed = KEYS_1D if ndim == 1 else KEYS_2D
-    for k in spec:
-        if k not in allowed:
-            from .names import suggest
-
-            extra = " (x2 and x2_unit are for a 2-D table; this parameter is a 1-D table)" if k in KEYS_2D else ""
-            raise error(f"unknown table key {k!r}{suggest(k, allowed)}{extra}; keys: {', '.join(sorted(allowed))}")
-    for k in ("interpolation", "extrapolation", "x_unit", "x2_unit", "unit", "file", "description"):
-        if k in spec and not isinstance(spec[k], str):
-            raise error(f"table key {k!r} must be a string, got {spec[k]!r}")
-    interp = spec.get("interpolation", "linear")
-    allowed_i = INTERPOLATIONS_1D if ndim == 1 else INTERPOLATIONS_2D
-    if interp not in allowed_i:
-        raise error(f"unknown interpolation {interp!r} for a {ndim}-D table; one of {', '.join(allowed_i)}")
-    extrap = spec.get("extrapolation", "hold")
-    if extrap not in EXTRAPOLATIONS:
-        raise error(f"unknown extrapolation {extrap!r}; one of {', '.join(EXTRAPOLATIONS)}")
-    axis_keys = ["x", "x2"][:ndim]
-    source = file or ""
-    if "file" in spec:
-        both = [k for k in axis_keys + ["y"] if k in spec]
-        if both:
-            raise error(f"give the table either as file = ... or inline ({', '.join(axis_keys)}, y), not both ({', '.join(both)})")
-        rel = spec["file"]
-        path = (base_dir / rel)
-        axes, values = _read_csv(path, rel, ndim, error)
-        source = str(path)
-    else:
-        missing = [k for k in axis_keys + ["y"] if k not in spec]
-        if missing:
-            need = "x, x2 and y" if ndim == 2 else "x and y"
-            raise error(f"a {ndim}-D table needs {need} (or file = \"....csv\"); missing {', '.join(missing)}")
-        axes = [_numbers(spec[k], k, error) for k in axis_keys]
-        values = _numbers(spec["y"], "y", error, nested=(ndim == 2))
-        if ndim == 2:
-            lens = {len(r) for r in values}
-            if len(values) != len(axes[0]) or lens != {len(axes[1])}:
-                raise error(f"sizes do not match: y must have {len(axes[0])} rows (len(x)) of {len(axes[1])} values "
-                            f"(len(x2)), got {len(values)} rows of {', '.join(str(n) for n in sorted(lens)) or '0'}")
-    if ndim == 1 and len(values) != len(axes[0]):
-        raise error(f"sizes do not match: {len(axes[0])} x values, {len(values)} y values")
-    unit_keys = ["x_unit", "x2_unit"][:ndim]
-    axes_si = [_convert(a, spec.get(uk), au, uk, error) for a, uk, au in zip(axes, unit_keys, axis_units)]
-    values_si = _convert(values, spec.get("unit"), unit, "unit", error)
-    try:
-        return Table(name, axes_si, values_si, interpolation=interp, extrapolation=extrap,
-                     axis_units=axis_units, unit=unit, source=source, where=where)
-    except ModelError as exc:
-        raise ModelError(exc.message, file=file, where=where) from None
-
-
-def check_values(values, what: str, error):
-    """Magnitudes within what hpsnet computes with (as for plain parameters)."""
-    from .units import MAX_MAGNITUDE, MIN_MAGNITUDE
-
-    a = np.abs(np.asarray(values, float))
-    bad = (a > MAX_MAGNITUDE) | ((a > 0) & (a < MIN_MAGNITUDE))
-    if bad.any():
-        raise error(f"{what} has a value outside the magnitudes hpsnet computes with "
-                    f"({MIN_MAGNITUDE:g} to {MAX_MAGNITUDE:g}, or 0)")

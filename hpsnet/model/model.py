@@ -249,7 +249,7 @@ def _libraries(raw) -> tuple[str, ...]:
 def _load_table(val: dict, key: str, axis_units: tuple, spec, fname: str, where: str):
     """The :class:`hpsnet.core.tables.Table` a parameter's TOML table gives, its values checked finite and
     within the parameter's bounds (one-line errors naming the file and the parameter)."""
-    from hpsnet.core.tables import check_values, from_spec
+    from hpsnet.core.table_reading import check_values, from_spec
 
     tab = from_spec(val, name=key, axis_units=axis_units, unit=spec.unit, base_dir=Path(fname).parent,
                     file=fname, where=where)
@@ -658,7 +658,7 @@ def _table_file_texts(components, base_dir: Path) -> list[str]:
     the model's digest: editing a table file re-derives.  A file that cannot be read contributes
     a marker (loading reports it)."""
     from hpsnet.core.files import read_bytes
-    from hpsnet.core.tables import table_files
+    from hpsnet.core.table_reading import table_files
 
     out = []
     if not isinstance(components, dict):
