@@ -157,119 +157,165 @@ def run_study(path, *, workers: int | None = None, scheduler: str | None = None,
     ``./STEM.study``); ``progress``: the tqdm bar on stderr (the plots: :mod:`hpsnet.outputs.study_plots`);
     ``chunk``: samples per chunk (default: the file's ``chunk``, else about 0.5 s of work).
     """
-    from .execute import connect, dask_workers, run_dask, run_local
-    from .store import FORMAT, Store, default_out
-    from .worker import blas_limit
+    from .execute import connect, dask_workers
 
     wall0 = time.perf_counter()
+    _check_where(workers, scheduler)
+    pr = prepare(path)
+    store, state = _open_store(pr, out, resume)
+    client = connect(scheduler) if scheduler is not None else None
+    try:
+        n_workers = dask_workers(client) if client is not None else (os.cpu_count() or 1) if workers is None else workers
+        state = _resume_state(pr, store, state) if state is not None else _new_state(pr, store, chunk, n_workers)
+        run = _Execution(pr, store, state, resume, progress)
+        run.execute(client, n_workers)
+    finally:
+        if client is not None:
+            client.close()
+    return _finish(pr, store, run, n_workers, wall0)
+
+
+def _check_where(workers, scheduler) -> None:
     if workers is not None and scheduler is not None:
         raise ModelError("give --workers or --scheduler, not both")
     if workers is not None and workers < 0:
         raise ModelError(f"--workers must be >= 0, got {workers}", where="--workers")
-    pr = prepare(path)
-    study, ev, dists, des = pr.study, pr.evaluator, pr.dists, pr.design
-    store = Store(Path(out) if out is not None else default_out(study.file))
+
+
+def _open_store(pr: Prepared, out, resume: bool):
+    """The output directory and its saved state (None for a new study); a study there without --resume is refused."""
+    from .store import Store, default_out
+
+    store = Store(Path(out) if out is not None else default_out(pr.study.file))
     state = store.read_state() if store.exists() else None
     if state is not None and not resume:
         raise ModelError(f"{store.root} holds a study already: finish it with --resume, or give another --out (or remove it)",
                          where="--out")
-    client = None
-    if scheduler is not None:
-        client = connect(scheduler)
-    try:
-        n_workers = dask_workers(client) if client is not None else (os.cpu_count() or 1) if workers is None else workers
-        if state is not None:
-            store.check_resume(state, study_file=study.file, study_digest=study.digest, model_digest=pr.model.digest,
-                               design_digest=des.digest())
-            ev.columns = list(state["columns"])
-            ev.restore(state.get("evaluator") or {})
-            nominal = state["nominal"]
-            chunk_size = int(state["chunk_size"])
-            store.state = state
-        else:
-            t0 = time.perf_counter()
-            with blas_limit():
-                nominal = ev.setup()
-            t_eval = time.perf_counter() - t0
-            if ev.deferred_nominal:          # an expensive nominal run (a simulation) goes to the workers
-                t_eval = math.inf
-            elif t_eval < 0.05:
-                t0 = time.perf_counter()
-                with blas_limit():
-                    ev.run(des.X[0] if des.n else [])
-                t_eval = time.perf_counter() - t0
-            chunk_size = chunk or study.chunk or _auto_chunk(des.n, t_eval, max(1, n_workers))
-            state = {"format": FORMAT, "study_file": study.file, "study_digest": study.digest, "model": study.model,
-                     "model_digest": pr.model.digest, "design_digest": des.digest(), "analysis": study.analysis,
-                     "method": study.method, "n_samples": des.n, "chunk_size": chunk_size,
-                     "n_chunks": math.ceil(des.n / chunk_size), "parameters": study.names, "columns": ev.columns,
-                     "int_columns": sorted(ev.int_columns), "nominal": nominal, "evaluator": ev.state(),
-                     "created": time.strftime("%Y-%m-%dT%H:%M:%S")}
-            store.write_state(state)
+    return store, state
+
+
+def _resume_state(pr: Prepared, store, state: dict) -> dict:
+    """The saved state of a study being resumed, checked against the files (study, model, design) as they are."""
+    store.check_resume(state, study_file=pr.study.file, study_digest=pr.study.digest, model_digest=pr.model.digest,
+                       design_digest=pr.design.digest())
+    pr.evaluator.columns = list(state["columns"])
+    pr.evaluator.restore(state.get("evaluator") or {})
+    store.state = state
+    return state
+
+
+def _new_state(pr: Prepared, store, chunk: int | None, n_workers: int) -> dict:
+    """The state of a new study (the nominal outputs, the chunk size from a timed evaluation), written to DIR."""
+    from .store import FORMAT
+    from .worker import blas_limit
+
+    study, ev, des = pr.study, pr.evaluator, pr.design
+    t0 = time.perf_counter()
+    with blas_limit():
+        nominal = ev.setup()
+    t_eval = time.perf_counter() - t0
+    if ev.deferred_nominal:          # an expensive nominal run (a simulation) goes to the workers
+        t_eval = math.inf
+    elif t_eval < 0.05:
+        t0 = time.perf_counter()
+        with blas_limit():
+            ev.run(des.X[0] if des.n else [])
+        t_eval = time.perf_counter() - t0
+    chunk_size = chunk or study.chunk or _auto_chunk(des.n, t_eval, max(1, n_workers))
+    state = {"format": FORMAT, "study_file": study.file, "study_digest": study.digest, "model": study.model,
+             "model_digest": pr.model.digest, "design_digest": des.digest(), "analysis": study.analysis,
+             "method": study.method, "n_samples": des.n, "chunk_size": chunk_size,
+             "n_chunks": math.ceil(des.n / chunk_size), "parameters": study.names, "columns": ev.columns,
+             "int_columns": sorted(ev.int_columns), "nominal": nominal, "evaluator": ev.state(),
+             "created": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    store.write_state(state)
+    return state
+
+
+class _Execution:
+    """The samples still to compute (as chunk tasks), their results as they arrive, the progress bar."""
+
+    def __init__(self, pr: Prepared, store, state: dict, resume: bool, progress: bool):
+        self.pr, self.store, self.state = pr, store, state
+        self.nominal = state["nominal"]
+        des, chunk_size = pr.design, int(state["chunk_size"])
         n_chunks = math.ceil(des.n / chunk_size)
-        results = store.read_chunks(n_chunks, chunk_size, des.n, len(ev.columns)) if resume else {}
-        tasks = []
-        if nominal is None:                  # the nominal run is a task like the samples (chunk -1)
-            tasks.append((NOMINAL, NOMINAL, [ev.p0[ev.idx].tolist()]))
+        self.results = store.read_chunks(n_chunks, chunk_size, des.n, len(pr.evaluator.columns)) if resume else {}
+        self.tasks = []
+        if self.nominal is None:              # the nominal run is a task like the samples (chunk -1)
+            self.tasks.append((NOMINAL, NOMINAL, [pr.evaluator.p0[pr.evaluator.idx].tolist()]))
         for k in range(n_chunks):
-            if k not in results:
+            if k not in self.results:
                 first = k * chunk_size
-                tasks.append((k, first, des.X[first:first + chunk_size].tolist()))
-        done0 = sum(d["n"] for d in results.values())
-        bar = _progress_bar(des.n, done0, progress)
-        stats = {"pool_restarts": 0, "builds": {}}
+                self.tasks.append((k, first, des.X[first:first + chunk_size].tolist()))
+        self.computed = sum(len(t[2]) for t in self.tasks if t[0] != NOMINAL)
+        self.bar = _progress_bar(des.n, sum(d["n"] for d in self.results.values()), progress)
+        self.stats = {"pool_restarts": 0, "builds": {}}
 
-        def on_result(res):
-            nonlocal nominal
-            if res.get("pid") is not None:
-                stats["builds"][res["pid"]] = res.get("builds")
-            if res["chunk"] == NOMINAL:
-                nominal = [None if v is None else v for v in res["outputs"][0]]
-                state["nominal"] = nominal
-                state["nominal_status"] = [res["status"][0], res["message"][0]]
-                store.write_state(state)
-                return
-            store.write_chunk(res)
-            results[res["chunk"]] = res
-            if bar is not None:
-                bar.update(res["n"])
+    def on_result(self, res: dict) -> None:
+        if res.get("pid") is not None:
+            self.stats["builds"][res["pid"]] = res.get("builds")
+        if res["chunk"] == NOMINAL:
+            self.nominal = [None if v is None else v for v in res["outputs"][0]]
+            self.state["nominal"] = self.nominal
+            self.state["nominal_status"] = [res["status"][0], res["message"][0]]
+            self.store.write_state(self.state)
+            return
+        self.store.write_chunk(res)
+        self.results[res["chunk"]] = res
+        if self.bar is not None:
+            self.bar.update(res["n"])
 
-        computed = sum(len(t[2]) for t in tasks if t[0] != NOMINAL)
+    def execute(self, client, n_workers: int) -> None:
+        """Every task on dask, in this process or on a local pool; an interrupt leaves DIR consistent."""
         t_exec = time.perf_counter()
         with _Terminate():
             try:
-                if tasks:
-                    digest = f"{study.digest}:{pr.model.digest}"
-                    blob = pickle.dumps(ev, protocol=pickle.HIGHEST_PROTOCOL)
-                    if client is not None:
-                        run_dask(tasks, client, digest, blob, on_result, n_columns=len(ev.columns), stats=stats)
-                    elif n_workers == 0:
-                        _run_inline(tasks, digest, blob, on_result)
-                    else:
-                        run_local(tasks, n_workers, digest, blob, on_result, n_columns=len(ev.columns), stats=stats)
+                self._dispatch(client, n_workers)
             except KeyboardInterrupt:
-                if bar is not None:
-                    bar.close()
-                restore = _quiet_signals()
-                try:
-                    _assemble(store, study, ev, dists, des, nominal or [None] * len(ev.columns), results, complete=False)
-                finally:
-                    restore()
-                raise StudyInterrupted(store.root, sum(d["n"] for d in results.values()), des.n) from None
-        stats["exec_s"] = time.perf_counter() - t_exec
-        if bar is not None:
-            bar.close()
-    finally:
+                self._interrupted()
+        self.stats["exec_s"] = time.perf_counter() - t_exec
+        if self.bar is not None:
+            self.bar.close()
+
+    def _dispatch(self, client, n_workers: int) -> None:
+        from .execute import run_dask, run_local
+
+        if not self.tasks:
+            return
+        pr, n_columns = self.pr, len(self.pr.evaluator.columns)
+        digest = f"{pr.study.digest}:{pr.model.digest}"
+        blob = pickle.dumps(pr.evaluator, protocol=pickle.HIGHEST_PROTOCOL)
         if client is not None:
-            client.close()
-    if nominal is None:                      # pragma: no cover - the nominal task always returns
-        nominal = [None] * len(ev.columns)
-    summary, Y, status = _assemble(store, study, ev, dists, des, nominal, results, complete=True)
+            run_dask(self.tasks, client, digest, blob, self.on_result, n_columns=n_columns, stats=self.stats)
+        elif n_workers == 0:
+            _run_inline(self.tasks, digest, blob, self.on_result)
+        else:
+            run_local(self.tasks, n_workers, digest, blob, self.on_result, n_columns=n_columns, stats=self.stats)
+
+    def _interrupted(self):
+        pr = self.pr
+        if self.bar is not None:
+            self.bar.close()
+        restore = _quiet_signals()
+        try:
+            _assemble(self.store, pr.study, pr.evaluator, pr.dists, pr.design,
+                      self.nominal or [None] * len(pr.evaluator.columns), self.results, complete=False)
+        finally:
+            restore()
+        raise StudyInterrupted(self.store.root, sum(d["n"] for d in self.results.values()), pr.design.n) from None
+
+
+def _finish(pr: Prepared, store, run: _Execution, n_workers: int, wall0: float) -> StudyRun:
+    """samples.csv and summary.json of the complete study, and the :class:`StudyRun`."""
+    ev, des = pr.evaluator, pr.design
+    nominal = run.nominal if run.nominal is not None else [None] * len(ev.columns)   # the nominal task always returns
+    summary, Y, status = _assemble(store, pr.study, ev, pr.dists, des, nominal, run.results, complete=True)
     failed = sum(1 for s in status if s == "failed")
     return StudyRun(summary=summary, out=store.root, samples=des.n, completed=sum(1 for s in status if s), failed=failed,
                     workers=n_workers, wall_s=time.perf_counter() - wall0, columns=list(ev.columns),
-                    names=study.names, X=des.X, Y=Y, status=status, nominal=nominal, computed=computed, stats=stats,
-                    study=study, dists=dists)
+                    names=pr.study.names, X=des.X, Y=Y, status=status, nominal=nominal, computed=run.computed,
+                    stats=run.stats, study=pr.study, dists=pr.dists)
 
 
 def _auto_chunk(n: int, t_eval: float, workers: int) -> int:
