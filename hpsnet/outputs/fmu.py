@@ -303,99 +303,32 @@ def build_fmu(model_path, inputs, outputs, out, *, scenario: str | None = None, 
     (default: 1 ms and the scenario's t_end, 1 s without a scenario).  Returns a summary (the
     variables, the resources, the build time).
     """
-    from hpsnet.model.model import load
     from hpsnet.core.output import atomic_write, check_output
-    from hpsnet.analysis.timedomain import compiled, read_scenario, scenario_model
+    from hpsnet.model.model import load
 
     t0 = time.perf_counter()
     check_output(out, ("fmu",), option="--out")
-    if not (isinstance(step_size, (int, float)) and step_size > 0 and step_size < float("inf")):
-        raise ModelError(f"the communication step must be a finite number > 0 s, got {step_size!r}", where="--step")
-    ins = _names(inputs, "--inputs")
-    outs = _names(outputs, "--outputs")
+    _check_step(step_size)
+    ins, outs = _names(inputs, "--inputs"), _names(outputs, "--outputs")
     top = Path(os.fspath(model_path))
     model = load(top)
-    file = model.file
-    if scenario is not None:
-        sc = read_scenario(model.raw, scenario, file)
-        run = scenario_model(model, sc)
-        sc_name, new_sc, t_end = sc.name, False, sc.t_end
-    else:
-        from hpsnet.analysis.timedomain import scenario_names
-
-        names = set(scenario_names(model.raw))
-        sc_name = FMU_SCENARIO
-        while sc_name in names:
-            sc_name += "_"
-        run, new_sc, t_end = model, True, 1.0
-    in_specs = _check_inputs(run, ins, file)
+    run, sc_name, new_sc, t_end = _scenario_of(model, scenario)
+    in_specs = _check_inputs(run, ins, model.file)
     taken = set(run.symbols) | set(run.components) | set((model.raw.get("parameters") or {}))
     for v, p in zip(in_specs, _fresh_names(len(in_specs), taken)):
         v["param"] = p
     stop = float(stop_time) if stop_time is not None else float(t_end)
     if not stop > 0:
         raise ModelError(f"the stop time must be > 0 s, got {stop!r}", where="--stop-time")
-
-    chain, tables = _model_files(top)
-    files = chain + tables
-    root = Path(os.path.commonpath([str(f.parent) for f in files]))
     stage = Path(tempfile.mkdtemp(prefix="hpsnet-fmu-"))
     try:
-        mdir = stage / "model"
-        for f in files:
-            dst = mdir / f.relative_to(root)
-            dst.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(f, dst)
-        top_copy = mdir / files[0].relative_to(root)
-        _relocate_absolute(chain, files, root, mdir, top_copy, file)
-        wrapper = top_copy.parent / WRAPPER
-        if wrapper.exists():
-            raise ModelError(f"the model's directory holds a file named {WRAPPER}, the name of the FMU's wrapper model",
-                             file=file)
+        mdir, top_copy, wrapper = _stage_files(top, stage, model.file)
         wrapper.write_text(_wrapper_text(top_copy.name, sc_name, new_sc, in_specs, outs, t_end), encoding="utf-8")
-        try:
-            ct = compiled(wrapper, sc_name, use_cache=use_cache)
-        except ModelError as exc:
-            if (exc.where or "").endswith("outputs") or exc.message.startswith(("unknown signal", "signal ")):
-                raise _relocated(exc, file, "--outputs") from None
-            if (exc.where or "").startswith(f"[scenarios.{sc_name}] set") and any(v["source"] in (exc.where or "") for v in in_specs):
-                raise _relocated(exc, file, "--inputs") from None
-            raise _relocated(exc, file) from None
+        ct = _compile_wrapper(wrapper, sc_name, in_specs, model.file, use_cache)
         warnings = _time_coupled(ct, in_specs)
-        # parameters: the model's [parameters] the compiled system uses (the inputs' own excluded)
-        declared = list((model.raw.get("parameters") or {}))
-        used = set(ct.params)
-        params = []
-        pvec = dict(zip(ct.params, ct.values))
-        for name in declared:
-            if name in used:
-                unit = model.symbol_units.get(name, "")
-                params.append({"name": name, "fmi": fmi_name(name), "start": float(pvec[name]), "unit": unit,
-                               "description": f"[parameters] {name}" + (f" [{unit}]" if unit else "")})
-        in_cfg = [{"fmi": fmi_name(v["source"]), "source": v["source"], "param": v["param"], "start": v["start"],
-                   "unit": v["unit"],
-                   "description": f"input: {v['source']}" + (f" [{v['unit']}]" if v["unit"] else "")
-                                  + " (held over a communication step)"} for v in in_specs]
-        out_cfg = [{"fmi": fmi_name(o), "signal": o, "unit": _state_unit(ct, o),
-                    "description": f"signal {o} (hpsnet simulate's CSV column)"} for o in ct.columns]
-        seen = {}
-        for kind, lst in (("input", in_cfg), ("output", out_cfg), ("parameter", params)):
-            for v in lst:
-                if v["fmi"] in seen:
-                    raise ModelError(f"the FMU variable name {v['fmi']!r} of {kind} {v.get('source') or v.get('signal') or v['name']!r} "
-                                     f"is also the name of {seen[v['fmi']]}", file=file,
-                                     where="--outputs" if kind != "input" else "--inputs")
-                seen[v["fmi"]] = f"an {kind}" if kind != "parameter" else "a [parameters] entry"
-        ident = re.sub(r"\W", "_", model.name, flags=re.ASCII) or "model"
-        if not re.match(r"[A-Za-z_]", ident):
-            ident = "m_" + ident
-        from hpsnet.core.version import __version__
-
-        cfg = {"format": 1, "hpsnet_version": __version__, "model_identifier": ident,
-               "description": f"hpsnet model {model.name!r}, scenario {sc_name!r} (FMI 2.0 co-simulation)",
-               "model": str(wrapper.relative_to(stage)).replace(os.sep, "/"), "scenario": sc_name,
-               "stop_time": stop, "step_size": float(step_size),
-               "inputs": in_cfg, "outputs": out_cfg, "parameters": params}
+        in_cfg, out_cfg, params = _variables(model, ct, in_specs)
+        ident = _identifier(model.name)
+        cfg = _config(model, ident, wrapper, stage, sc_name, stop, step_size, in_cfg, out_cfg, params)
         (stage / "hpsnet_fmu.json").write_text(json.dumps(cfg, indent=1), encoding="utf-8")
         script = stage / "src" / f"{SLAVE_MODULE}.py"
         script.parent.mkdir()
@@ -406,7 +339,7 @@ def build_fmu(model_path, inputs, outputs, out, *, scenario: str | None = None, 
     finally:
         shutil.rmtree(stage, ignore_errors=True)
     atomic_write(out, data, option="--out")
-    return {"out": os.fspath(out), "model": model.name, "file": file, "scenario": sc_name, "model_identifier": ident,
+    return {"out": os.fspath(out), "model": model.name, "file": model.file, "scenario": sc_name, "model_identifier": ident,
             "fmi_version": "2.0", "kind": "CoSimulation", "step_size": float(step_size), "stop_time": stop,
             "inputs": [{"name": v["fmi"], "source": v["source"], "start": v["start"], "unit": v["unit"]} for v in in_cfg],
             "outputs": [{"name": v["fmi"], "signal": v["signal"], "unit": v["unit"]} for v in out_cfg],
@@ -414,6 +347,104 @@ def build_fmu(model_path, inputs, outputs, out, *, scenario: str | None = None, 
                            for v in params],
             "resources": ["hpsnet_fmu.json", f"{SLAVE_MODULE}.py"] + resources, "size_bytes": len(data),
             "warnings": warnings, "build_s": time.perf_counter() - t0}
+
+
+def _check_step(step_size) -> None:
+    if not (isinstance(step_size, (int, float)) and step_size > 0 and step_size < float("inf")):
+        raise ModelError(f"the communication step must be a finite number > 0 s, got {step_size!r}", where="--step")
+
+
+def _scenario_of(model, scenario: str | None):
+    """(the model the FMU runs, its scenario's name, whether the wrapper defines that scenario, t_end)."""
+    from hpsnet.analysis.timedomain import read_scenario, scenario_model, scenario_names
+
+    if scenario is not None:
+        sc = read_scenario(model.raw, scenario, model.file)
+        return scenario_model(model, sc), sc.name, False, sc.t_end
+    names = set(scenario_names(model.raw))
+    sc_name = FMU_SCENARIO
+    while sc_name in names:
+        sc_name += "_"
+    return model, sc_name, True, 1.0
+
+
+def _stage_files(top: Path, stage: Path, file: str):
+    """The model file, its extends chain and table files copied into ``stage/model`` (their relative layout
+    kept, absolute references relocated); returns (that folder, the copy of the model file, the wrapper
+    model's path beside it)."""
+    chain, tables = _model_files(top)
+    files = chain + tables
+    root = Path(os.path.commonpath([str(f.parent) for f in files]))
+    mdir = stage / "model"
+    for f in files:
+        dst = mdir / f.relative_to(root)
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(f, dst)
+    top_copy = mdir / files[0].relative_to(root)
+    _relocate_absolute(chain, files, root, mdir, top_copy, file)
+    wrapper = top_copy.parent / WRAPPER
+    if wrapper.exists():
+        raise ModelError(f"the model's directory holds a file named {WRAPPER}, the name of the FMU's wrapper model",
+                         file=file)
+    return mdir, top_copy, wrapper
+
+
+def _compile_wrapper(wrapper: Path, sc_name: str, in_specs, file: str, use_cache: bool):
+    """The compiled time-domain system of the wrapper model; its errors relocated to the user's file and options."""
+    from hpsnet.analysis.timedomain import compiled
+
+    try:
+        return compiled(wrapper, sc_name, use_cache=use_cache)
+    except ModelError as exc:
+        if (exc.where or "").endswith("outputs") or exc.message.startswith(("unknown signal", "signal ")):
+            raise _relocated(exc, file, "--outputs") from None
+        if (exc.where or "").startswith(f"[scenarios.{sc_name}] set") and any(v["source"] in (exc.where or "") for v in in_specs):
+            raise _relocated(exc, file, "--inputs") from None
+        raise _relocated(exc, file) from None
+
+
+def _variables(model, ct, in_specs):
+    """The FMU's inputs, outputs and parameters (the model's [parameters] the compiled system uses, the inputs'
+    own excluded); two variables of one FMI name are an error naming both."""
+    used, pvec = set(ct.params), dict(zip(ct.params, ct.values))
+    params = []
+    for name in (model.raw.get("parameters") or {}):
+        if name in used:
+            unit = model.symbol_units.get(name, "")
+            params.append({"name": name, "fmi": fmi_name(name), "start": float(pvec[name]), "unit": unit,
+                           "description": f"[parameters] {name}" + (f" [{unit}]" if unit else "")})
+    in_cfg = [{"fmi": fmi_name(v["source"]), "source": v["source"], "param": v["param"], "start": v["start"],
+               "unit": v["unit"],
+               "description": f"input: {v['source']}" + (f" [{v['unit']}]" if v["unit"] else "")
+                              + " (held over a communication step)"} for v in in_specs]
+    out_cfg = [{"fmi": fmi_name(o), "signal": o, "unit": _state_unit(ct, o),
+                "description": f"signal {o} (hpsnet simulate's CSV column)"} for o in ct.columns]
+    seen = {}
+    for kind, lst in (("input", in_cfg), ("output", out_cfg), ("parameter", params)):
+        for v in lst:
+            if v["fmi"] in seen:
+                raise ModelError(f"the FMU variable name {v['fmi']!r} of {kind} {v.get('source') or v.get('signal') or v['name']!r} "
+                                 f"is also the name of {seen[v['fmi']]}", file=model.file,
+                                 where="--outputs" if kind != "input" else "--inputs")
+            seen[v["fmi"]] = f"an {kind}" if kind != "parameter" else "a [parameters] entry"
+    return in_cfg, out_cfg, params
+
+
+def _identifier(name: str) -> str:
+    """The FMU's modelIdentifier: the model's name as a C identifier."""
+    ident = re.sub(r"\W", "_", name, flags=re.ASCII) or "model"
+    return ident if re.match(r"[A-Za-z_]", ident) else "m_" + ident
+
+
+def _config(model, ident, wrapper, stage, sc_name, stop, step_size, in_cfg, out_cfg, params) -> dict:
+    """``hpsnet_fmu.json``: what the slave (:mod:`hpsnet.outputs.fmu_slave`) reads in the FMU."""
+    from hpsnet.core.version import __version__
+
+    return {"format": 1, "hpsnet_version": __version__, "model_identifier": ident,
+            "description": f"hpsnet model {model.name!r}, scenario {sc_name!r} (FMI 2.0 co-simulation)",
+            "model": str(wrapper.relative_to(stage)).replace(os.sep, "/"), "scenario": sc_name,
+            "stop_time": stop, "step_size": float(step_size),
+            "inputs": in_cfg, "outputs": out_cfg, "parameters": params}
 
 
 def _pack(script: Path, project_files: list, dest: Path) -> Path:
