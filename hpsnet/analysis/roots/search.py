@@ -70,22 +70,39 @@ def find_roots(T: Callable, dT: Callable, rect, *, max_per_box: int = 6, tol: fl
     N = root.count
     search.say(f"rectangle holds {N} roots (certified; {search.ev.evaluations} evaluations)")
     if N > max_roots:
-        re0, re1, im0, im1 = rect
-        frac = max_roots / N * 0.8
-        if (im1 - im0) >= (re1 - re0):
-            sug = (re0, re1, im0, im0 + frac * (im1 - im0))
-        else:
-            sug = (re0, re0 + frac * (re1 - re0), im0, im1)
-        sug = tuple(float(f'{v:.6g}') for v in sug)
-        exc = RootSearchError(
-            f"{N} roots in the rectangle, more than max_roots={max_roots}; use a smaller "
-            f"rectangle, e.g. {sug}, or raise max_roots")
-        exc.too_many = (N, max_roots, sug)
-        raise exc
+        raise _too_many(N, max_roots, rect)
     if N == 0:
         return RootResult(np.zeros(0, complex), 0, search.ev.evaluations, np.zeros(0),
                           [(rect, 0)], np.zeros(0, int))
+    final = _locate(search, root, max_per_box, max_depth)
+    z, mult = _merge(search, final, N, rect)
+    res = _residuals(search, z, mult)
+    order = np.lexsort((z.real, z.imag))
+    z, mult, res = z[order], mult[order], res[order]
+    boxes = [(leaf.rect, leaf.count) for leaf, _ in final]
+    search.say(f"done: {N} roots, {search.ev.evaluations} evaluations")
+    return RootResult(np.repeat(z, mult), N, search.ev.evaluations, np.repeat(res, mult), boxes, np.repeat(mult, mult))
 
+
+def _too_many(N: int, max_roots: int, rect) -> RootSearchError:
+    """The error for a rectangle holding more than ``max_roots`` zeros, with a smaller rectangle to try."""
+    re0, re1, im0, im1 = rect
+    frac = max_roots / N * 0.8
+    if (im1 - im0) >= (re1 - re0):
+        sug = (re0, re1, im0, im0 + frac * (im1 - im0))
+    else:
+        sug = (re0, re0 + frac * (re1 - re0), im0, im1)
+    sug = tuple(float(f'{v:.6g}') for v in sug)
+    exc = RootSearchError(
+        f"{N} roots in the rectangle, more than max_roots={max_roots}; use a smaller "
+        f"rectangle, e.g. {sug}, or raise max_roots")
+    exc.too_many = (N, max_roots, sug)
+    return exc
+
+
+def _locate(search: RootSearch, root, max_per_box: int, max_depth: int) -> list:
+    """[(leaf box, [(zero, multiplicity), ...])]: boxes of at most ``max_per_box`` zeros, each located and verified
+    against its count; a box that fails is bisected again, up to ``max_depth``."""
     leaves = search.subdivide([root], max_per_box, max_depth)
     final = []
     all_points: list = []
@@ -107,8 +124,12 @@ def find_roots(T: Callable, dT: Callable, rect, *, max_per_box: int = 6, tol: fl
         if failed:
             kids = search.split(failed)
             leaves = search.subdivide([k for k in kids if k.count > 0], max_per_box, max_depth)
+    return final
 
-    # merge across leaves (a root on a shared edge could be claimed twice)
+
+def _merge(search: RootSearch, final: list, N: int, rect):
+    """The distinct zeros and their multiplicities, merged across boxes (a zero on a shared edge could be
+    claimed twice); their total must equal the certified count ``N``."""
     merged = []
     for leaf, sol in final:
         for z, k in sol:
@@ -123,22 +144,17 @@ def find_roots(T: Callable, dT: Callable, rect, *, max_per_box: int = 6, tol: fl
         raise RootSearchError(
             f"verification failed: found {total} roots (with multiplicity) but the "
             f"argument principle certifies {N} in {rect}")
-    z = np.array([q[0] for q in merged], complex)
-    mult = np.array([q[1] for q in merged], int)
-    # residuals at the distinct roots (one more evaluation per root)
+    return np.array([q[0] for q in merged], complex), np.array([q[1] for q in merged], int)
+
+
+def _residuals(search: RootSearch, z, mult):
+    """sigma_min(T)/sigma_max(T) at each distinct zero (for a scalar function |m·f/f'|/max(|z|, 1)); one more
+    evaluation per zero."""
     s, A = search.ev.matrices(z)
     B = search.ev.derivs(s)
     if A.shape[1] == 1:
         with np.errstate(all="ignore"):
             res = np.abs(mult * A[:, 0, 0] / B[:, 0, 0]) / np.maximum(np.abs(z), 1.0)
-        res = np.where(np.isfinite(res), res, 0.0)
-    else:
-        sv = np.linalg.svd(A, compute_uv=False)
-        res = sv[:, -1] / np.where(sv[:, 0] > 0, sv[:, 0], 1.0)
-    order = np.lexsort((z.real, z.imag))
-    z, mult, res = z[order], mult[order], res[order]
-    roots = np.repeat(z, mult)
-    residuals = np.repeat(res, mult)
-    boxes = [(leaf.rect, leaf.count) for leaf, _ in final]
-    search.say(f"done: {N} roots, {search.ev.evaluations} evaluations")
-    return RootResult(roots, N, search.ev.evaluations, residuals, boxes, np.repeat(mult, mult))
+        return np.where(np.isfinite(res), res, 0.0)
+    sv = np.linalg.svd(A, compute_uv=False)
+    return sv[:, -1] / np.where(sv[:, 0] > 0, sv[:, 0], 1.0)
