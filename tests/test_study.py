@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from hpsnet.analysis.study import analyses
+
 TWO_DOF = """
 [model]
 name = "two_dof"
@@ -355,20 +357,29 @@ def test_each_worker_compiles_once(write_study, tmp_path):
     assert os.getpid() not in by_pid and r.computed == 200
 
 
-def test_a_failing_sample_is_recorded_not_fatal(write_study, tmp_path, monkeypatch):
-    from hpsnet.analysis.study import analyses
-    from hpsnet.analysis.study.run import run_study
+class _FlakyModal(analyses.ModalEvaluator):
+    """A modal evaluator that fails for k1 > 1050 N*m/rad: its class travels in the evaluator's pickle, so the
+    pool's workers (forked by a fork server, not from this process) run it too."""
 
-    real = analyses.ModalEvaluator.compute
-
-    def flaky(self, p):
+    def compute(self, p):
         if p[self.params.index("k1")] > 1050:
             raise FloatingPointError("injected: k1 too stiff for this test")
-        return real(self, p)
+        return super().compute(p)
 
-    monkeypatch.setattr(analyses.ModalEvaluator, "compute", flaky)
+
+def test_a_failing_sample_is_recorded_not_fatal(write_study, tmp_path, monkeypatch):
+    from hpsnet.analysis.study.run import run_study
+
+    real = analyses.make_evaluator
+
+    def flaky(study, model):
+        ev = real(study, model)
+        ev.__class__ = _FlakyModal
+        return ev
+
+    monkeypatch.setattr(analyses, "make_evaluator", flaky)
     p = write_study(MC.format(samples=60, seed=3))
-    for workers, out in ((0, "inline"), (2, "pool")):         # the pool forks: the workers run the patched code
+    for workers, out in ((0, "inline"), (2, "pool")):
         r = run_study(p, workers=workers, out=tmp_path / out, progress=False, chunk=4)
         rows = read_csv(tmp_path / out / "samples.csv")[1:]
         bad = [row for row in rows if float(row[1]) > 1050]
@@ -656,3 +667,20 @@ def test_onset_metric_of_a_known_exponential_envelope(tmp_path, write_study):
     p.write_text(p.read_text().replace('metrics = ["onset:force", "max:force"]',
                                        'metrics = ["onset:force"]\nshudder_band = [18, 25]'))
     assert load_study(p).simulate["onset_band"] == (18.0, 25.0)
+
+
+def test_the_local_pool_never_forks_this_process():
+    """Workers come from a fork server (a fresh single-threaded interpreter that preloads hpsnet): forking a
+    process that runs threads (a dask client, tqdm, BLAS) may deadlock the child, and Python 3.12 warns on it.
+    Starting the server leaves this process's environment as it was (one BLAS thread is the server's only)."""
+    import multiprocessing as mp
+
+    from hpsnet.analysis.study import execute
+
+    before = {k: os.environ.get(k) for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    ctx = execute._context()
+    if "forkserver" in mp.get_all_start_methods():
+        assert ctx.get_start_method() == "forkserver"
+    else:                                             # Windows: spawn, the platform's default
+        assert ctx.get_start_method() != "fork"
+    assert {k: os.environ.get(k) for k in before} == before

@@ -6,7 +6,8 @@ sample's values are (the sample matrix is made up front), so where a chunk ran d
 result.
 
 * :func:`run_local` -- :class:`concurrent.futures.ProcessPoolExecutor` whose initializer builds the
-  evaluator once per worker (:func:`hpsnet.analysis.study.worker.init_local`).  A worker that dies (killed, out
+  evaluator once per worker (:func:`hpsnet.analysis.study.worker.init_local`), its workers forked by a fork
+  server (:func:`_context`: never a fork of this, possibly multi-threaded, process).  A worker that dies (killed, out
   of memory, a crash in native code) breaks the pool (``BrokenProcessPool``): the chunks not yet
   returned are resubmitted to a fresh pool, so no sample is lost.  If pools keep breaking without
   progress, the remaining chunks run one at a time, each in its own one-worker pool, and a chunk that
@@ -84,20 +85,45 @@ def _wait_first(remaining):
         INTERRUPTS.defer = False
 
 from hpsnet.core.errors import ModelError
-from .worker import init_local, run_chunk
+from .worker import hpsnet_environment, init_local, run_chunk
 
 #: seconds to reach a scheduler before giving up ($HPSNET_DASK_CONNECT_TIMEOUT overrides)
 CONNECT_TIMEOUT_S = float(os.environ.get("HPSNET_DASK_CONNECT_TIMEOUT", "3"))
 
 
+#: what the fork server imports once, so that every worker it forks starts in milliseconds with them
+PRELOAD = ["numpy", "scipy.linalg", "hpsnet.analysis.study.worker", "hpsnet.analysis.study.analyses",
+           "hpsnet.analysis.modal", "hpsnet.analysis.timedomain"]
+#: the fork server starts with one BLAS/OpenMP thread: a process that forks must have no other thread
+_ONE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
 def _context():
+    """The pool's start method: a fork server where the platform has one, else the platform's default.
+
+    Forking this process itself is unsafe once it runs threads (a dask client, a progress bar, BLAS;
+    Python 3.12 warns that a fork of a multi-threaded process may deadlock the child).  The fork server is a
+    fresh single-threaded interpreter that imports :data:`PRELOAD` once and forks every worker from there.
+    """
     import multiprocessing as mp
 
-    # fork: the workers start in milliseconds with hpsnet, numpy and scipy imported (the initializer
-    # still builds the evaluator from its pickle); elsewhere the platform's default
-    if "fork" in mp.get_all_start_methods() and os.name == "posix":
-        return mp.get_context("fork")
-    return mp.get_context()
+    if "forkserver" not in mp.get_all_start_methods():
+        return mp.get_context()
+    from multiprocessing import forkserver
+
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(PRELOAD)
+    saved = {k: os.environ.get(k) for k in _ONE_THREAD}
+    os.environ.update(_ONE_THREAD)
+    try:
+        forkserver.ensure_running()
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    return ctx
 
 
 def _stop(ex: ProcessPoolExecutor, *, kill: bool) -> None:
@@ -138,7 +164,7 @@ def run_local(tasks, workers: int, digest: str, blob: bytes, on_result, *, n_col
             _isolate(pending, ctx, digest, blob, on_result, n_columns, stats)
             return
         ex = ProcessPoolExecutor(max_workers=max(1, min(workers, len(pending))), mp_context=ctx, initializer=init_local,
-                                 initargs=(digest, blob))
+                                 initargs=(digest, blob, hpsnet_environment()))
         kill = True
         before = len(pending)
         try:
@@ -175,7 +201,8 @@ def _isolate(pending, ctx, digest, blob, on_result, n_columns, stats) -> None:
     """One chunk per one-worker pool: a chunk that kills its worker is recorded as failed."""
     for c in sorted(pending):
         task = pending[c]
-        ex = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=init_local, initargs=(digest, blob))
+        ex = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=init_local,
+                                 initargs=(digest, blob, hpsnet_environment()))
         kill = True
         try:
             try:

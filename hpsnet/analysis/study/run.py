@@ -143,7 +143,7 @@ def _progress_bar(total, initial, enabled):
         from tqdm import tqdm
     except ImportError:  # pragma: no cover - tqdm is a core dependency
         return None
-    tqdm.monitor_interval = 0          # no monitor thread (the local pool forks)
+    tqdm.monitor_interval = 0          # no monitor thread: one thread fewer in a process that starts workers
     return tqdm(total=total, initial=initial, unit="sample", file=sys.stderr, dynamic_ncols=True, smoothing=0.1,
                 desc="study", mininterval=0.2)
 

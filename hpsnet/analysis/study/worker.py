@@ -78,8 +78,18 @@ def evaluator(digest: str, blob: bytes | None, *, limit_threads: bool = True):
     return ev
 
 
-def init_local(digest: str, blob: bytes) -> None:
-    """Initializer of a local pool worker: leave Ctrl-C/SIGTERM to the parent, build the evaluator."""
+def hpsnet_environment() -> dict:
+    """The ``HPSNET_*`` environment variables of this process (the cache directory, ``HPSNET_NO_CACHE``)."""
+    return {k: v for k, v in os.environ.items() if k.startswith("HPSNET_")}
+
+
+def init_local(digest: str, blob: bytes, env: dict | None = None) -> None:
+    """Initializer of a local pool worker: the parent's ``HPSNET_*`` environment (a fork server started
+    earlier holds the environment of its start), Ctrl-C/SIGTERM left to the parent, the evaluator built."""
+    if env is not None:
+        for k in [k for k in os.environ if k.startswith("HPSNET_") and k not in env]:
+            del os.environ[k]
+        os.environ.update(env)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     evaluator(digest, blob)
