@@ -132,79 +132,15 @@ def _initial_pairing(modes, targets) -> np.ndarray:
 
 def calibrate(cm, targets: list[Target], free: dict[str, tuple[float, float]], *, max_nfev: int = 200,
               starts: int = 1, seed: int = 0, progress=None) -> CalibrationResult:
-    """Fit the parameters in ``free`` ({name: (lo, hi)}) of the compiled system ``cm``."""
-    names = list(free)
-    jidx = [cm.index(n) for n in names]
-    p_base = cm.param_vector().copy()
-    lo = np.log(np.array([free[n][0] for n in names]))
-    hi = np.log(np.array([free[n][1] for n in names]))
-    for n, a, b in zip(names, lo, hi):
-        if not a < b:
-            raise ModelError(f"bounds of {n!r} are empty or reversed")
-    p0 = p_base[jidx]
-    if np.any(p0 <= 0):
-        bad = [n for n, v in zip(names, p0) if v <= 0]
-        raise ModelError(f"free parameters must be positive to fit in log space: {', '.join(bad)}")
-    z0 = np.clip(np.log(p0), lo, hi)
-    w = np.sqrt(np.array([t.weight for t in targets]))
-    ft = np.array([t.frequency_hz for t in targets])
-
-    def full(z):
-        p = p_base.copy()
-        p[jidx] = np.exp(z)
-        return p
-
-    def run(zstart):
-        p = full(zstart)
-        M, C, K = cm.matrices(p)
-        modes = analyse(M, C, K, cm.dofs)
-        state = {"pair": _initial_pairing(modes, targets)}
-        state["ref"] = modes.shapes[:, state["pair"]].copy()
-        state["f"] = modes.frequencies_hz[state["pair"]].copy()
-
-        def evaluate(z):
-            p = full(z)
-            M, C, K = cm.matrices(p)
-            modes = analyse(M, C, K, cm.dofs)
-            cand = np.where(~modes.rigid)[0]
-            m = mac(state["ref"], modes.shapes[:, cand])
-            # shape first; frequency proximity breaks the ties that veering modes create
-            fr = np.abs(np.log(modes.frequencies_hz[cand][None, :] / state["f"][:, None]))
-            r_, c_ = linear_sum_assignment((1.0 - m) + 0.5 * fr)
-            pair = np.empty(len(targets), dtype=int)
-            pair[r_] = cand[c_]
-            state["pair"] = pair
-            state["ref"] = modes.shapes[:, pair].copy()
-            state["f"] = modes.frequencies_hz[pair].copy()
-            return p, modes, pair
-
-        cache = {}
-
-        def fun(z):
-            p, modes, pair = evaluate(z)
-            cache["z"], cache["p"], cache["modes"], cache["pair"] = z.copy(), p, modes, pair
-            f = modes.frequencies_hz[pair]
-            return w * np.log(f / ft)
-
-        def jac(z):
-            if "z" not in cache or not np.array_equal(cache["z"], z):
-                fun(z)
-            p, modes, pair = cache["p"], cache["modes"], cache["pair"]
-            dM, dC, dK = cm.derivatives(p)
-            df = frequency_sensitivities(modes, dM[jidx], dK[jidx])
-            f = modes.frequencies_hz
-            return w[:, None] * df[pair] / f[pair][:, None] * p[jidx][None, :]
-
-        sol = least_squares(fun, zstart, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac", max_nfev=max_nfev,
-                            xtol=1e-15, ftol=1e-15, gtol=1e-15)
-        _, modes, pair = evaluate(sol.x)
-        return sol, modes, pair
-
+    """Fit the parameters in ``free`` ({name: (lo, hi)}) of the compiled system ``cm``: a least-squares fit of
+    the log frequencies in the log parameters (trf with the analytic Jacobian), from the model's values and
+    ``starts - 1`` random points in the bounds; the best fit has the fewest dominant-DOF mismatches, then the
+    least cost."""
+    fit = _Fit(cm, targets, free)
     rng = np.random.default_rng(seed)
     best = None
     for k in range(max(1, starts)):
-        zs = z0 if k == 0 else rng.uniform(lo, hi)
-        sol, modes, pair = run(zs)
+        sol, modes, pair = fit.run(fit.z0 if k == 0 else rng.uniform(fit.lo, fit.hi), max_nfev)
         doms = [modes.dominant(i) for i in pair]
         miss = sum(1 for t, d in zip(targets, doms) if t.dominant and d not in t.dominant)
         score = (miss, sol.cost)
@@ -213,11 +149,10 @@ def calibrate(cm, targets: list[Target], free: dict[str, tuple[float, float]], *
         if best is None or score < best[0]:
             best = (score, sol, modes, pair, doms)
     _, sol, modes, pair, doms = best
-    values = dict(zip(names, np.exp(sol.x).tolist()))
     return CalibrationResult(
-        names=names,
-        values=values,
-        initial=dict(zip(names, p0.tolist())),
+        names=fit.names,
+        values=dict(zip(fit.names, np.exp(sol.x).tolist())),
+        initial=dict(zip(fit.names, fit.p0.tolist())),
         targets=targets,
         model_hz=modes.frequencies_hz[pair],
         model_dominant=doms,
@@ -226,6 +161,84 @@ def calibrate(cm, targets: list[Target], free: dict[str, tuple[float, float]], *
         success=bool(sol.success),
         message=str(sol.message),
     )
+
+
+class _Fit:
+    """The least-squares problem in z = log(p) of the free parameters, with bounds checked."""
+
+    def __init__(self, cm, targets: list[Target], free: dict):
+        self.cm, self.targets, self.names = cm, targets, list(free)
+        self.jidx = [cm.index(n) for n in self.names]
+        self.p_base = cm.param_vector().copy()
+        self.lo = np.log(np.array([free[n][0] for n in self.names]))
+        self.hi = np.log(np.array([free[n][1] for n in self.names]))
+        for n, a, b in zip(self.names, self.lo, self.hi):
+            if not a < b:
+                raise ModelError(f"bounds of {n!r} are empty or reversed")
+        self.p0 = self.p_base[self.jidx]
+        if np.any(self.p0 <= 0):
+            bad = [n for n, v in zip(self.names, self.p0) if v <= 0]
+            raise ModelError(f"free parameters must be positive to fit in log space: {', '.join(bad)}")
+        self.z0 = np.clip(np.log(self.p0), self.lo, self.hi)
+        self.w = np.sqrt(np.array([t.weight for t in targets]))
+        self.ft = np.array([t.frequency_hz for t in targets])
+
+    def full(self, z):
+        p = self.p_base.copy()
+        p[self.jidx] = np.exp(z)
+        return p
+
+    def modes(self, z):
+        p = self.full(z)
+        M, C, K = self.cm.matrices(p)
+        return p, analyse(M, C, K, self.cm.dofs)
+
+    def run(self, zstart, max_nfev: int):
+        """One fit from ``zstart``: (scipy's solution, the modes at it, the mode paired with each target)."""
+        track = _Tracking(self, zstart)
+        sol = least_squares(track.fun, zstart, jac=track.jac, bounds=(self.lo, self.hi), method="trf", x_scale="jac",
+                            max_nfev=max_nfev, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        _, modes, pair = track.evaluate(sol.x)
+        return sol, modes, pair
+
+
+class _Tracking:
+    """Residuals and Jacobian of one fit, each target following its mode from step to step (MAC against the
+    last step's shapes; frequency proximity breaks the ties that veering modes create)."""
+
+    def __init__(self, fit: _Fit, zstart):
+        self.fit = fit
+        _, modes = fit.modes(zstart)
+        self.pair = _initial_pairing(modes, fit.targets)
+        self.ref = modes.shapes[:, self.pair].copy()
+        self.f = modes.frequencies_hz[self.pair].copy()
+        self.cache = {}
+
+    def evaluate(self, z):
+        p, modes = self.fit.modes(z)
+        cand = np.where(~modes.rigid)[0]
+        m = mac(self.ref, modes.shapes[:, cand])
+        fr = np.abs(np.log(modes.frequencies_hz[cand][None, :] / self.f[:, None]))
+        r_, c_ = linear_sum_assignment((1.0 - m) + 0.5 * fr)
+        pair = np.empty(len(self.fit.targets), dtype=int)
+        pair[r_] = cand[c_]
+        self.pair, self.ref, self.f = pair, modes.shapes[:, pair].copy(), modes.frequencies_hz[pair].copy()
+        return p, modes, pair
+
+    def fun(self, z):
+        p, modes, pair = self.evaluate(z)
+        self.cache.update(z=z.copy(), p=p, modes=modes, pair=pair)
+        return self.fit.w * np.log(modes.frequencies_hz[pair] / self.fit.ft)
+
+    def jac(self, z):
+        if "z" not in self.cache or not np.array_equal(self.cache["z"], z):
+            self.fun(z)
+        p, modes, pair = self.cache["p"], self.cache["modes"], self.cache["pair"]
+        jidx = self.fit.jidx
+        dM, dC, dK = self.fit.cm.derivatives(p)
+        df = frequency_sensitivities(modes, dM[jidx], dK[jidx])
+        f = modes.frequencies_hz
+        return self.fit.w[:, None] * df[pair] / f[pair][:, None] * p[jidx][None, :]
 
 
 def write_model(src: str, dst: str, values: dict[str, float], units: dict[str, str], note: str) -> None:
