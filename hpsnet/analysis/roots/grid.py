@@ -44,26 +44,43 @@ def grid_search(T: Callable, rect, step: float, *, tol: float = 1e-12, maxit: in
     xs = np.arange(re0, re1 + 0.5 * step, step)
     ys = np.arange(im0, im1 + 0.5 * step, step)
     X, Y = np.meshgrid(xs, ys, indexing="ij")
-    S = (X + 1j * Y).ravel()
-    first = as_matrices(T(S[:1]), 1, "T")
-    n = first.shape[1]
-    evals = 1
-    per = max(1, chunk // (n * n))
+    n = as_matrices(T((X[:1, 0] + 1j * Y[:1, 0]).ravel()), 1, "T").shape[1]
+    L = _log_det_grid(T, (X + 1j * Y).ravel(), max(1, chunk // (n * n))).reshape(X.shape)
+    evals = 1 + L.size
+    s = (X + 1j * Y)[_local_minima(L)].astype(complex)
+    diam = math.hypot(re1 - re0, im1 - im0)
+    s, ev = _newton(T, s, step, diam, tol, maxit)
+    s = s[(s.real > re0) & (s.real < re1) & (s.imag > im0) & (s.imag < im1)]
+    out = []
+    for z in s:
+        if all(abs(z - q) > 1e-8 * max(abs(z), 1e-3 * diam) for q in out):
+            out.append(z)
+    out = np.array(out, complex)
+    out = out[np.lexsort((out.real, out.imag))] if out.size else out
+    return out, evals + ev
+
+
+def _slog(T, points):
+    """(arg det T, log |det T|) at ``points``."""
+    A = as_matrices(T(points), points.size, "T")
+    if A.shape[1] == 1:
+        d = A[:, 0, 0]
+        with np.errstate(divide="ignore"):
+            return np.angle(d), np.log(np.abs(d))
+    sign, la = np.linalg.slogdet(A)
+    return np.angle(sign), la
+
+
+def _log_det_grid(T, S, per: int):
+    """log |det T| at every point of ``S``, ``per`` points per call of T."""
     L = np.empty(S.size)
-
-    def slog(points):
-        A = as_matrices(T(points), points.size, "T")
-        if A.shape[1] == 1:
-            d = A[:, 0, 0]
-            with np.errstate(divide="ignore"):
-                return np.angle(d), np.log(np.abs(d))
-        sign, la = np.linalg.slogdet(A)
-        return np.angle(sign), la
-
     for i in range(0, S.size, per):
-        L[i:i + per] = slog(S[i:i + per])[1]
-    evals += S.size
-    L = L.reshape(X.shape)
+        L[i:i + per] = _slog(T, S[i:i + per])[1]
+    return L
+
+
+def _local_minima(L):
+    """Grid points strictly below their (up to 8) neighbours."""
     Lp = np.pad(L, 1, constant_values=np.inf)
     is_min = np.ones(L.shape, bool)
     nx, ny = L.shape
@@ -71,19 +88,23 @@ def grid_search(T: Callable, rect, step: float, *, tol: float = 1e-12, maxit: in
         for dy in (-1, 0, 1):
             if dx == 0 and dy == 0:
                 continue
-            nb = Lp[1 + dx:1 + dx + nx, 1 + dy:1 + dy + ny]
-            is_min &= L < nb
-    s = (X + 1j * Y)[is_min].astype(complex)
-    diam = math.hypot(re1 - re0, im1 - im0)
+            is_min &= L < Lp[1 + dx:1 + dx + nx, 1 + dy:1 + dy + ny]
+    return is_min
+
+
+def _newton(T, s, step: float, diam: float, tol: float, maxit: int):
+    """Newton's method on det T from the points ``s``, with a forward-difference log-derivative and steps
+    capped at 2·step; returns (the converged points, evaluations)."""
     scale = lambda z: np.maximum(np.abs(z), 1e-3 * diam)
     done = np.zeros(s.size, bool)
+    evals = 0
     for _ in range(maxit):
         idx = np.nonzero(~done)[0]
         if idx.size == 0:
             break
         z = s[idx]
         h = 1e-7 * scale(z)
-        ph, la = slog(np.concatenate([z, z + h]))
+        ph, la = _slog(T, np.concatenate([z, z + h]))
         evals += 2 * idx.size
         k = idx.size
         with np.errstate(all="ignore"):
@@ -94,12 +115,4 @@ def grid_search(T: Callable, rect, step: float, *, tol: float = 1e-12, maxit: in
         w = np.where(np.abs(w) > 2 * step, 2 * step * w / np.maximum(np.abs(w), 1e-300), w)
         s[idx] = z - w
         done[idx] |= np.abs(w) <= tol * scale(z)
-    s = s[done]
-    s = s[(s.real > re0) & (s.real < re1) & (s.imag > im0) & (s.imag < im1)]
-    out = []
-    for z in s:
-        if all(abs(z - q) > 1e-8 * max(abs(z), 1e-3 * diam) for q in out):
-            out.append(z)
-    out = np.array(out, complex)
-    out = out[np.lexsort((out.real, out.imag))] if out.size else out
-    return out, evals
+    return s[done], evals
