@@ -140,71 +140,74 @@ def ripple_amplitude(t, x, window=None, frequency=None, band=None) -> Ripple:
     cannot be separated: lengthen the window.
     """
     t, x, h = _window(t, x, window, "ripple_amplitude")
-    t0 = t[0]
-    tc = t - t.mean()
-    tw = t[-1] - t[0] + h
-    from scipy.optimize import minimize_scalar
-
-    def design(freqs):
-        cols = [np.ones_like(t), tc]
-        for fr in freqs:
-            w = 2 * math.pi * fr
-            cols += [np.cos(w * (t - t0)), np.sin(w * (t - t0))]
-        return np.column_stack(cols)
-
-    def fit(freqs):
-        M = design(freqs)
-        coef, *_ = np.linalg.lstsq(M, x, rcond=None)
-        r = x - M @ coef
-        return float(np.dot(r, r)), coef, r
-
-    def refine(freqs, k):
-        f0 = freqs[k]
-        span = 1.0 / tw               # one (unpadded) FFT bin
-        lo, hi = max(f0 - span, 0.5 * f0), f0 + span
-
-        def cost(fr):
-            ff = list(freqs)
-            ff[k] = fr
-            return fit(ff)[0]
-
-        sol = minimize_scalar(cost, bounds=(lo, hi), method="bounded", options={"xatol": 1e-7 * f0})
-        return float(sol.x)
-
+    sines = _SineFit(t, x, t[-1] - t[0] + h)
     if frequency is None:
         f0 = dominant_frequency(t, x, None, band).frequency_hz
         if f0 <= 0:
             return Ripple(0.0, 0.0, 0.0, float(np.mean(x)))
-        freqs = [f0]
-        fixed = False
+        freqs, fixed = [sines.refine([f0], 0)], False
     else:
         f0 = float(frequency)
         if not f0 > 0:
             raise ModelError(f"ripple_amplitude: the frequency must be > 0 Hz, got {f0:g}")
-        freqs = [f0]
-        fixed = True
-    if not fixed:
-        freqs[0] = refine(freqs, 0)
+        freqs, fixed = [f0], True
     # other strong periodic components (e.g. a shudder under the ripple) are fitted along, so that
     # their leakage in a short window does not bias the amplitude; up to three, each refined
     for _ in range(3):
-        _, c, r = fit(freqs)
+        _, c, r = sines.fit(freqs)
         main = math.hypot(c[2], c[3])
         try:
             other = dominant_frequency(t, r)
         except ModelError:
             break
         if other.amplitude < 0.05 * main or other.frequency_hz <= 0 or \
-                any(abs(other.frequency_hz - f) < 0.5 / tw for f in freqs):
+                any(abs(other.frequency_hz - f) < 0.5 / sines.tw for f in freqs):
             break
         freqs.append(other.frequency_hz)
-        freqs[-1] = refine(freqs, len(freqs) - 1)
+        freqs[-1] = sines.refine(freqs, len(freqs) - 1)
         if not fixed:
-            freqs[0] = refine(freqs, 0)
-    _, c, _ = fit(freqs)
-    amp = float(math.hypot(c[2], c[3]))
-    phase = float(math.atan2(c[2], c[3]))
-    return Ripple(amp, float(freqs[0]), phase, float(c[0]))
+            freqs[0] = sines.refine(freqs, 0)
+    _, c, _ = sines.fit(freqs)
+    return Ripple(float(math.hypot(c[2], c[3])), float(freqs[0]), float(math.atan2(c[2], c[3])), float(c[0]))
+
+
+class _SineFit:
+    """Least-squares fit of offset + trend + a cosine and a sine at each of some frequencies, over a window
+    of length ``tw``."""
+
+    def __init__(self, t, x, tw: float):
+        self.t, self.x, self.tw = t, x, tw
+        self.t0, self.tc = t[0], t - t.mean()
+
+    def design(self, freqs):
+        cols = [np.ones_like(self.t), self.tc]
+        for fr in freqs:
+            w = 2 * math.pi * fr
+            cols += [np.cos(w * (self.t - self.t0)), np.sin(w * (self.t - self.t0))]
+        return np.column_stack(cols)
+
+    def fit(self, freqs):
+        """(residual sum of squares, coefficients, residual)."""
+        M = self.design(freqs)
+        coef, *_ = np.linalg.lstsq(M, self.x, rcond=None)
+        r = self.x - M @ coef
+        return float(np.dot(r, r)), coef, r
+
+    def refine(self, freqs, k: int) -> float:
+        """``freqs[k]`` moved to the residual's minimum within one (unpadded) FFT bin (bounded scalar search)."""
+        from scipy.optimize import minimize_scalar
+
+        f0 = freqs[k]
+        span = 1.0 / self.tw
+        lo, hi = max(f0 - span, 0.5 * f0), f0 + span
+
+        def cost(fr):
+            ff = list(freqs)
+            ff[k] = fr
+            return self.fit(ff)[0]
+
+        sol = minimize_scalar(cost, bounds=(lo, hi), method="bounded", options={"xatol": 1e-7 * f0})
+        return float(sol.x)
 
 
 def _bandpass(x, fs, band, order=4):
