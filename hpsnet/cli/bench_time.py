@@ -114,8 +114,9 @@ def end_to_end(model, repeat: int, say) -> dict:
 
 
 def bench(res: dict, model, repeat: int, say) -> None:
+    """The time-domain block of ``hpsnet bench``: the right-hand side, the stiff run against RK4, and
+    warm ``simulate`` processes end to end (the module docstring says what each key measures)."""
     from hpsnet.analysis import timedomain as td
-    from hpsnet.core.plugins import baseline, benchmarks
     from hpsnet.analysis.timedomain.initial import state_scales
 
     say(f"time domain: compiling {SCENARIO}")
@@ -129,32 +130,46 @@ def bench(res: dict, model, repeat: int, say) -> None:
     y0 = td.initial_state(prob, sc)
     rng = np.random.default_rng(0)
     y = y0 + 0.1 * state_scales(ct, y0) * rng.standard_normal(y0.size)
-    t = 0.123
+    res["rhs"], rhs_row = _bench_rhs(ct, prob, y, 0.123, repeat)
+    say(f"time domain: {SCENARIO} over {sc.t_end:g} s, {sc.method} (stiff, analytic Jacobian)")
+    t0 = time.perf_counter()
+    stiff = td.integrate(ct.problem(), sc)
+    stiff_s = time.perf_counter() - t0
+    res["simulate"] = _bench_rk4(ct, sc, prob, y0, stiff, stiff_s, say)
+    say("time domain: end to end (fresh `hpsnet simulate` processes)")
+    e2e = res["end_to_end"] = end_to_end(model, min(repeat, 3), say)
+    rows = res.setdefault("_rows", [])
+    if rhs_row:
+        rows.append(rhs_row)
+    rows.extend(_rows(sc, stiff, res["simulate"], e2e))
 
-    # ---- right-hand side: generated vs hand-written
-    rhs_row = None
+
+def _bench_rhs(ct, prob, y, t, repeat):
+    """µs per f(t, y): the generated code vs a plugin's hand-written right-hand side when one fits the
+    model (same state, same parameters); and the table row (None without a hand-written one)."""
+    from hpsnet.core.plugins import baseline
+
     hand = baseline("rhs", ct.params, ct.states, prob.p)      # a plugin's hand-written f(t, y), if one fits
     n_calls = 3000
     g_us = _best(lambda: prob.rhs(t, y), repeat, n_calls) * 1e6
     rhs = {"generated_us": g_us, "hand_us": None}
-    if hand is not None:
-        fg, fh = prob.rhs(t, y), hand(t, y)
-        rhs["max_rel_diff"] = float(np.max(np.abs(fg - fh) / np.maximum(np.abs(fh), 1e-300 + np.max(np.abs(fh)) * 1e-12)))
-        h_us = _best(lambda: hand(t, y), repeat, n_calls) * 1e6
-        rhs["hand_us"] = h_us
-        rhs["ratio_generated_over_hand"] = g_us / h_us
-        rhs_row = ["time domain: f(t, y) generated / hand-written", f"{g_us:.1f} / {h_us:.1f} µs = {g_us / h_us:.2f}", "≤ 1"]
-    res["rhs"] = rhs
+    if hand is None:
+        return rhs, None
+    fg, fh = prob.rhs(t, y), hand(t, y)
+    rhs["max_rel_diff"] = float(np.max(np.abs(fg - fh) / np.maximum(np.abs(fh), 1e-300 + np.max(np.abs(fh)) * 1e-12)))
+    h_us = _best(lambda: hand(t, y), repeat, n_calls) * 1e6
+    rhs["hand_us"] = h_us
+    rhs["ratio_generated_over_hand"] = g_us / h_us
+    return rhs, ["time domain: f(t, y) generated / hand-written", f"{g_us:.1f} / {h_us:.1f} µs = {g_us / h_us:.2f}", "≤ 1"]
 
-    # ---- 2 s rate_3, stiff solver + analytic Jacobian
-    say(f"time domain: {SCENARIO} over {sc.t_end:g} s, {sc.method} (stiff, analytic Jacobian)")
-    prob = ct.problem()
-    t0 = time.perf_counter()
-    stiff = td.integrate(prob, sc)
-    stiff_s = time.perf_counter() - t0
 
-    # ---- fixed-step RK4: at the thesis-style step, and at the largest step RK4 is stable at
+def _bench_rk4(ct, sc, prob, y0, stiff, stiff_s, say) -> dict:
+    """The ``simulate`` block: the stiff run against fixed-step RK4 at the thesis's step and at the
+    largest step RK4 is stable at (each over the first RK4_SPAN s, scaled to the run)."""
     import copy
+
+    from hpsnet.analysis import timedomain as td
+    from hpsnet.core.plugins import benchmarks
 
     span = min(RK4_SPAN, sc.t_end)
     named = [v for _, v in benchmarks("time_signals")]
@@ -181,7 +196,7 @@ def bench(res: dict, model, repeat: int, say) -> None:
     dev, worst = max_dev_rel(stiff, rk, names)
     scale = sc.t_end / span
     rk_s = rk_meas * scale
-    res["simulate"] = {
+    return {
         "scenario": SCENARIO, "t_end": sc.t_end, "method": stiff.stats["method"], "rtol": sc.rtol,
         "stiff_s": stiff_s, "stiff_steps": int(stiff.stats["steps"]), "stiff_nfev": int(stiff.stats["nfev"]),
         "rk4_s": rk_s, "rk4_step": h_stable, "rk4_measured": {"t_end": span, "s": rk_meas, "steps": int(rk.stats["steps"]), "scaled_by": scale},
@@ -191,23 +206,26 @@ def bench(res: dict, model, repeat: int, say) -> None:
         "jacobian_spectral_radius": rho,
         "signals": names,
     }
-    say("time domain: end to end (fresh `hpsnet simulate` processes)")
-    e2e = res["end_to_end"] = end_to_end(model, min(repeat, 3), say)
-    rows = res.setdefault("_rows", [])
-    if rhs_row:
-        rows.append(rhs_row)
-    rows.extend([
+
+
+def _rows(sc, stiff, sim: dict, e2e: dict) -> list:
+    """The readable table's rows of the time-domain block."""
+    stiff_s, rk_s, rho = sim["stiff_s"], sim["rk4_s"], sim["jacobian_spectral_radius"]
+    thesis, meas = sim["rk4_thesis_step"], sim["rk4_measured"]
+    span, h_stable = meas["t_end"], sim["rk4_step"]
+    return [
         [f"time domain: {SCENARIO} {sc.t_end:g} s, {stiff.stats['method']} + analytic Jacobian",
          f"{stiff_s:.2f} s wall, {stiff.stats['steps']} steps, {stiff.stats['nfev']} f", "≤ 2 s"],
         [f"time domain: RK4 h = {RK4_STEP:g} s (thesis step), scaled from {span:g} s",
-         f"{rk_t_meas * scale:.1f} s; deviation {dev_t:.2g} ({worst_t}): " + ("stable" if RK4_STEP * rho <= 2.785 else f"UNSTABLE (h·ρ = {RK4_STEP * rho:.2g} > 2.785)"), ""],
-        [f"time domain: RK4 h = {h_stable:g} s (largest stable), scaled from {span:g} s", f"{rk_s:.1f} s ({rk_meas:.2f} s measured)", ""],
+         f"{thesis['s']:.1f} s; deviation {thesis['max_dev_rel']:.2g} ({thesis['worst']}): "
+         + ("stable" if RK4_STEP * rho <= 2.785 else f"UNSTABLE (h·ρ = {RK4_STEP * rho:.2g} > 2.785)"), ""],
+        [f"time domain: RK4 h = {h_stable:g} s (largest stable), scaled from {span:g} s", f"{rk_s:.1f} s ({meas['s']:.2f} s measured)", ""],
         ["time domain: RK4 (stable step) / stiff", f"{rk_s / stiff_s:.1f}x", "≥ 20x"],
-        [f"time domain: max deviation stiff vs RK4 (stable step) over [0, {span:g}] s", f"{dev:.2e} ({worst})", "≤ 1e-2"],
+        [f"time domain: max deviation stiff vs RK4 (stable step) over [0, {span:g}] s", f"{sim['max_dev_rel']:.2e} ({sim['worst']})", "≤ 1e-2"],
         [f"time domain: warm `simulate` end to end / integration, CSV ({e2e['csv_s']:.2f} s / {e2e['integration_csv_s']:.2f} s)",
          f"{e2e['ratio_csv']:.2f}", "≤ 1.5"],
         [f"time domain: warm `simulate` end to end / integration, npz ({e2e['npz_s']:.2f} s / {e2e['integration_npz_s']:.2f} s)",
          f"{e2e['ratio_npz']:.2f}", ""],
         ["time domain: the same, what is not integration (CSV); a bare `python -c 'import numpy'`",
          f"{e2e['overhead_csv_s']:.2f} s; {e2e['floor_s']:.2f} s", ""],
-    ])
+    ]

@@ -13,6 +13,7 @@ integration nothing is written and it exits with 130.
 """
 from __future__ import annotations
 
+import math
 import sys
 
 from . import common as cli_common
@@ -21,16 +22,37 @@ from .common import progress_printer as _say
 
 
 def cmd_simulate(args) -> int:
-    from hpsnet.core.output import dump_json, table
-    from hpsnet.analysis.timedomain import IntegrationError, compiled, integrate, partial_path
+    """The stages: the compiled system under the scenario with the command line's overrides (checked
+    before any work), the run (the CSV written as it goes), the plot, the JSON or the table."""
+    ct, sc = _simulation_setup(args)
+    res = _run_simulation(args, ct, sc)
+    if args.plot:
+        from hpsnet.outputs.plots_time import plot_result
 
+        plot_result(res, sc, args.plot, title=f"{ct.model_name}: scenario {sc.name}")
+    if args.json:
+        from hpsnet.core.output import dump_json
+
+        out = {"model": ct.model_name, "scenario": sc.name, "t_end": sc.t_end, "samples": int(res.t.size),
+               "columns": res.columns, **res.summary(list(sc.signals)), "stats": res.stats}
+        if args.out:
+            out["out"] = args.out
+        dump_json(out)
+        return 0
+    _print_simulation(args, ct, sc, res)
+    return 0
+
+
+def _simulation_setup(args):
+    """(CompiledTime, Scenario) with --method and --sample-rate applied; the output grid's size and the
+    plot's panels checked before any work."""
+    from hpsnet.analysis.timedomain import compiled
     from hpsnet.analysis.timedomain.integrate import check_grid
 
     if args.t_end is not None and not args.t_end > 0:
         raise ModelError(f"t_end must be > 0, got {args.t_end:g}", file=args.file, where="--t-end")
     if args.sample_rate is not None and not args.sample_rate > 0:
         raise ModelError(f"the sample rate must be > 0 Hz, got {args.sample_rate:g}", file=args.file, where="--sample-rate")
-    say = _say(not args.quiet)
     ct = compiled(args.file, args.scenario, t_end=args.t_end, use_cache=not args.no_cache)
     sc = ct.scenario
     if args.method:
@@ -42,17 +64,32 @@ def cmd_simulate(args) -> int:
         from hpsnet.outputs.plots_time import check_panels
 
         check_panels(sc, ct.columns, file=args.file)
+    return ct, sc
+
+
+def _csv_sink(args, ct, sc):
+    """A CSV written by a second process while the run goes on (timedomain.stream), else None (an npz,
+    no --out, or no writer process: written at the end)."""
+    from hpsnet.analysis.timedomain import stream
+    from hpsnet.analysis.timedomain.integrate import check_grid
+
+    if not (args.out and not str(args.out).endswith(".npz") and stream.available()):
+        return None
+    try:
+        return stream.CSVStream(args.out, ct.columns, check_grid(ct, sc), option="--out")
+    except OSError:                         # no writer process (fork refused)
+        return None
+
+
+def _run_simulation(args, ct, sc):
+    """The integration with the --out file written (streamed or at the end); on a failure the partial
+    result goes to PATH.partial.csv and the error says so; on an interruption nothing is left."""
+    from hpsnet.analysis.timedomain import IntegrationError, integrate, partial_path, stream
+
+    say = _say(not args.quiet)
     prob = ct.problem()
     progress = say if sc.t_end > 0 else None
-    from hpsnet.analysis.timedomain import stream
-
-    # a CSV is written by a second process while the run goes on (timedomain.stream); an npz at the end
-    sink = None
-    if args.out and not str(args.out).endswith(".npz") and stream.available():
-        try:
-            sink = stream.CSVStream(args.out, ct.columns, check_grid(ct, sc), option="--out")
-        except OSError:                     # no writer process (fork refused): written at the end
-            sink = None
+    sink = _csv_sink(args, ct, sc)
     try:
         with stream.terminate_as_interrupt():
             res = integrate(prob, sc, progress=progress, sink=sink)
@@ -73,23 +110,19 @@ def cmd_simulate(args) -> int:
         sink.close()
     elif args.out:
         res.write(args.out)
-    if args.plot:
-        from hpsnet.outputs.plots_time import plot_result
+    return res
 
-        plot_result(res, sc, args.plot, title=f"{ct.model_name}: scenario {sc.name}")
-    derived = list(sc.signals)
-    if args.json:
-        out = {"model": ct.model_name, "scenario": sc.name, "t_end": sc.t_end, "samples": int(res.t.size),
-               "columns": res.columns, **res.summary(derived), "stats": res.stats}
-        if args.out:
-            out["out"] = args.out
-        dump_json(out)
-        return 0
+
+def _print_simulation(args, ct, sc, res) -> None:
+    """The readable summary: what ran, and the final, min and max of the signals."""
+    from hpsnet.core.output import table
+
+    st = res.stats
     print(f"{ct.model_name}: scenario {sc.name!r}{' -- ' + sc.description if sc.description else ''}")
-    print(f"simulated {sc.t_end:g} s in {res.stats['wall_s']:.2f} s ({res.stats['method']}, {res.stats['steps']} steps, "
-          f"{res.stats['nfev']} RHS / {res.stats['njev']} Jacobian evaluations, {res.stats['n_states']} states"
-          + (f", {res.stats['n_algebraic']} algebraic" if res.stats["n_algebraic"] else "") + ")")
-    names = derived or res.columns[: min(len(res.columns), 8)]
+    print(f"simulated {sc.t_end:g} s in {st['wall_s']:.2f} s ({st['method']}, {st['steps']} steps, "
+          f"{st['nfev']} RHS / {st['njev']} Jacobian evaluations, {st['n_states']} states"
+          + (f", {st['n_algebraic']} algebraic" if st["n_algebraic"] else "") + ")")
+    names = list(sc.signals) or res.columns[: min(len(res.columns), 8)]
     rows = []
     for c in names:
         if c in res.columns:
@@ -98,7 +131,6 @@ def cmd_simulate(args) -> int:
     print(table(["signal", "final", "min", "max"], rows))
     if args.out:
         print(f"written {args.out} ({res.t.size} samples, {len(res.columns)} signals)")
-    return 0
 
 
 def _register_simulate(add) -> None:
@@ -184,47 +216,16 @@ def cmd_sweep_scenario(args) -> int:
 
 # --------------------------------------------------------------------------- linearisation
 def cmd_linearise(args) -> int:
-    import math
-
+    """The stages: the state to linearise at (a simulated one or a static point), the eigenvalues of
+    the Jacobian there, the state space written (--export), the JSON or the table."""
     import numpy as np
 
-    from hpsnet.model.inputs import single
-    from hpsnet.analysis.linearise import band_max, eigenvalues, input_map, modes, state_at, static_state, time_problem
-    from hpsnet.model.model import as_model
-    from hpsnet.core.output import dump_json, table
+    from hpsnet.analysis.linearise import band_max, eigenvalues, modes
+    from hpsnet.core.output import dump_json
 
-    say = _say(not args.quiet)
-    if args.at is not None and args.scenario is None:
-        raise ModelError("--at needs --scenario (the simulation that gives the state)", where="--at")
-    if args.at is not None and args.inputs:
-        raise ModelError("give either --scenario/--at (state from a simulation) or --input (static point), not both",
-                         where="--input")
-    if args.at is not None:
-        if not args.at >= 0:
-            raise ModelError(f"--at must be >= 0, got {args.at:g}", where="--at")
-        ct, prob = time_problem(args.file, args.scenario, use_cache=not args.no_cache)
-        sc = ct.scenario
-        y = state_at(prob, sc, args.at, progress=say)
-        t = float(args.at)
-        where = f"scenario {sc.name!r} at t = {t:g} s"
-    else:
-        model = as_model(args.file)
-        given = cli_common.inputs(args, model)           # {name: SI}, units from the inputs' port kinds
-        if len(given) > 1:
-            raise ModelError(f"a static point takes one operating input, got {len(given)} ({', '.join(given)})", where="--input")
-        decl = single(model, next(iter(given), None))
-        phi = given.get(decl.name, 0.0)
-        ct, prob = time_problem(args.file, args.scenario, use_cache=not args.no_cache)
-        imap = input_map(args.file, ct, name=decl.name)
-        y = static_state(prob, imap, phi, sliding=args.sliding or 0.0)
-        t = 0.0
-        value = f"{math.degrees(phi):.4g} deg" if decl.unit == "rad" else f"{phi:.4g} {decl.unit}"
-        where = f"static point, {decl.name} {value}" + (f", sliding {args.sliding:g}" if args.sliding else "")
-    J = prob.jac(t, y)
-    lam = eigenvalues(J)
-    rows = modes(lam)
-    fmax = args.fmax
-    shown = [r for r in rows if fmax is None or r["frequency_hz"] <= fmax]
+    ct, prob, y, t, where = _linearisation_point(args)
+    lam = eigenvalues(prob.jac(t, y))
+    shown = [r for r in modes(lam) if args.fmax is None or r["frequency_hz"] <= args.fmax]
     bm = band_max(lam, (args.band[0], args.band[1]))
     out_sig = prob.outputs(np.array([t]), y[:, None])[:, 0]
     sig = {s: float(out_sig[ct.columns.index(s)]) for s in ct.scenario.signals if s in ct.columns}
@@ -242,6 +243,48 @@ def cmd_linearise(args) -> int:
                                  "damping_ratio": -bm.real / abs(bm)} if bm is not None else None),
                    "states": dict(zip(ct.states, map(float, y))) if args.states else None})
         return 0
+    _print_linearise(args, ct, prob, where, shown, n_unst, bm, sig)
+    return 0
+
+
+def _linearisation_point(args):
+    """(CompiledTime, Problem, y, t, where): the simulated state at --at T of --scenario, or the static
+    point at one operating input (--input NAME=VALUE, --sliding)."""
+    from hpsnet.analysis.linearise import input_map, state_at, static_state, time_problem
+    from hpsnet.model.inputs import single
+    from hpsnet.model.model import as_model
+
+    if args.at is not None and args.scenario is None:
+        raise ModelError("--at needs --scenario (the simulation that gives the state)", where="--at")
+    if args.at is not None and args.inputs:
+        raise ModelError("give either --scenario/--at (state from a simulation) or --input (static point), not both",
+                         where="--input")
+    if args.at is not None:
+        if not args.at >= 0:
+            raise ModelError(f"--at must be >= 0, got {args.at:g}", where="--at")
+        ct, prob = time_problem(args.file, args.scenario, use_cache=not args.no_cache)
+        sc = ct.scenario
+        y = state_at(prob, sc, args.at, progress=_say(not args.quiet))
+        t = float(args.at)
+        return ct, prob, y, t, f"scenario {sc.name!r} at t = {t:g} s"
+    model = as_model(args.file)
+    given = cli_common.inputs(args, model)           # {name: SI}, units from the inputs' port kinds
+    if len(given) > 1:
+        raise ModelError(f"a static point takes one operating input, got {len(given)} ({', '.join(given)})", where="--input")
+    decl = single(model, next(iter(given), None))
+    phi = given.get(decl.name, 0.0)
+    ct, prob = time_problem(args.file, args.scenario, use_cache=not args.no_cache)
+    imap = input_map(args.file, ct, name=decl.name)
+    y = static_state(prob, imap, phi, sliding=args.sliding or 0.0)
+    value = f"{math.degrees(phi):.4g} deg" if decl.unit == "rad" else f"{phi:.4g} {decl.unit}"
+    where = f"static point, {decl.name} {value}" + (f", sliding {args.sliding:g}" if args.sliding else "")
+    return ct, prob, y, 0.0, where
+
+
+def _print_linearise(args, ct, prob, where, shown, n_unst, bm, sig) -> None:
+    """The readable eigenvalue table, the unstable count, the band's least damped root and the signals."""
+    from hpsnet.core.output import table
+
     trows = [[i + 1, r["frequency_hz"], r["re"], r["im"], r["damping_ratio"] if r["damping_ratio"] is not None else ""]
              for i, r in enumerate(shown)]
     print(table(["#", "f [Hz]", "Re [1/s]", "Im [rad/s]", "damping"], trows,
@@ -253,7 +296,6 @@ def cmd_linearise(args) -> int:
         print("signals: " + ", ".join(f"{k} = {v:.6g}" for k, v in sig.items()))
     if getattr(args, "export", None):
         print(f"written {args.export} (A, B, C, D, states, inputs, outputs)")
-    return 0
 
 
 def register(add) -> None:

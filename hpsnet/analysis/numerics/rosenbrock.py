@@ -157,6 +157,130 @@ class SegmentStore:
         return self.T[:k], self.H[:k], self.Y[:k], self.Y[1:k + 1], self.D[:k, 0], self.D[:k, 1]
 
 
+class _StepControl:
+    """RODAS4's step-size controller (as ``rodas.f``): the proposed step, the last-step cut, and
+    the factor after an accepted or a rejected step (Gustafsson's predictive controller from the
+    second accepted step on; after a rejection the step may not grow)."""
+
+    def __init__(self, t_end, max_step):
+        self.t_end = t_end
+        self.hmax = min(max_step, t_end)
+        self.h = min(1e-5, self.hmax)
+        self.reject = False
+        self.last = False
+        self.h_acc, self.err_acc, self.n_acc = self.h, 1.0, 0
+
+    def propose(self, t):
+        """The step to try from t (cut to end at t_end exactly)."""
+        if not self.reject:
+            if t + 1.0001 * self.h >= self.t_end:
+                self.h = self.t_end - t
+                self.last = True
+        return self.h
+
+    def retry(self, factor):
+        """A failed attempt (singular matrix, non-finite stage): try again with h·factor."""
+        self.h *= factor
+        self.reject, self.last = True, False
+
+    def rejected(self, err):
+        """err > 1: the step is retried with the controller's smaller h."""
+        self.reject, self.last = True, False
+        self.h = self.h / max(1.0 / 6.0, min(5.0, err ** 0.25 / 0.9))
+
+    def accepted(self, err):
+        """err <= 1: the next step size (set in ``h``)."""
+        h = self.h
+        fac = max(1.0 / 6.0, min(5.0, err ** 0.25 / 0.9))
+        hnew = h / fac
+        self.n_acc += 1
+        if self.n_acc > 1:
+            fg = (self.h_acc / h) * (err * err / self.err_acc) ** 0.25 / 0.9
+            fg = max(1.0 / 6.0, min(5.0, fg))
+            fac = max(fac, fg)
+            hnew = h / fac
+        self.h_acc, self.err_acc = h, max(1e-2, err)
+        hnew = min(hnew, self.hmax)
+        if self.reject:
+            hnew = min(hnew, h)
+        self.reject = False
+        self.h = hnew
+
+
+class _Work:
+    """The work arrays of :func:`rodas4` (preallocated once): the stages K (rows 0..5, ∂f/∂t in
+    row 6), a stage's argument, |y| and |y_new|, and the error-norm scratch."""
+
+    def __init__(self, n, y, atol, rtol):
+        self.n = n
+        self.atol = np.ascontiguousarray(atol, float)
+        self.rtol = np.array(float(rtol))          # 0-d: an array operand is cheaper than a Python float
+        self.a, self.CC7, self.D7, self.d23 = _rodas_coefficients()
+        self.CI = np.empty((6, 7))
+        self.K = np.zeros((7, n))
+        self.ya = np.empty(n)
+        self.tmp = np.empty(n)
+        self.absy, self.absn = np.abs(y), np.empty(n)
+        self.sk = np.empty(n)
+
+
+def _stages(ode, w, t, h, y, f0, ft):
+    """One RODAS4 attempt from (t, y) with step h (``ode`` factorised for it): the stages into
+    ``w.K`` and the new state y_new = y6 + K5 (returned)."""
+    C, D, a, K, ya, tmp, CI = _RO_C, _RO_D, w.a, w.K, w.ya, w.tmp, w.CI
+    K0, K4, K5 = K[0], K[4], K[5]
+    ih = 1.0 / h
+    K[6] = ft
+    np.multiply(w.CC7, ih, out=CI)
+    CI += h * w.D7
+    np.multiply(ft, h * D[0], out=K0)
+    K0 += f0
+    ode.solve(K0)
+    for i in (1, 2, 3):
+        np.dot(a[i], K[:i], out=ya)
+        ya += y
+        Ki = ode.f(t + C[i] * h, ya, out=K[i])
+        Ki += np.dot(CI[i], K, out=tmp)      # rows i..5 weigh 0 (and hold no NaN: see rodas4)
+        ode.solve(Ki)
+    y56 = np.dot(a[4], K[:4], out=ya)
+    y56 += y                          # y5
+    ode.f(t + h, y56, out=K4)
+    K4 += np.dot(CI[4, :4], K[:4], out=tmp)
+    ode.solve(K4)
+    y56 += K4                         # y6 = y5 + K4
+    ode.f(t + h, y56, out=K5)
+    K5 += np.dot(CI[5, :5], K[:5], out=tmp)
+    ode.solve(K5)
+    return y56 + K5
+
+
+def _error(w, ynew):
+    """RMS of the embedded difference K5 over atol + rtol·max(|y|, |y_new|) (|y_new| into ``w.absn``)."""
+    sk = w.sk
+    np.abs(ynew, out=w.absn)
+    np.maximum(w.absy, w.absn, out=sk)
+    sk *= w.rtol
+    sk += w.atol
+    np.divide(w.K[5], sk, out=sk)
+    return math.sqrt(float(sk @ sk) / w.n)
+
+
+def progress_reporter(progress, t_end, wall0):
+    """``report(t, steps)``: ``progress(msg)`` about every 10 % of [0, t_end] once the run has taken
+    more than 1 s of wall time (a no-op without ``progress``)."""
+    if progress is None:
+        return lambda t, steps: None
+    state = {"next": 0.1}
+
+    def report(t, steps):
+        if t >= state["next"] * t_end - 1e-15 and _time.perf_counter() - wall0 > 1.0:
+            while state["next"] * t_end <= t + 1e-15 and state["next"] <= 1.0 + 1e-9:
+                state["next"] += 0.1
+            progress(f"t = {t:.4g} s of {t_end:g} s ({100 * t / t_end:.0f} %), {steps} steps, "
+                     f"{_time.perf_counter() - wall0:.1f} s")
+    return report
+
+
 def rodas4(ode, y0, t_end, rtol, atol, max_step, progress=None, wall0=None, on_step=None):
     """Integrate with RODAS4 on [0, t_end]; returns (steps, failure, t_last, y_last, segments).
 
@@ -173,119 +297,52 @@ def rodas4(ode, y0, t_end, rtol, atol, max_step, progress=None, wall0=None, on_s
     ``time.perf_counter()``; default now).  ``on_step(t, store)`` is called after every accepted
     step (``store.segments()``: the steps so far), e.g. to sample and write output as it comes.  ``failure`` is None or (t, message, y) --
     step size underflow, or a right-hand side that is non-finite at an accepted state.
-    Each stage is evaluated into its row of ``K`` with preallocated work vectors.
+    Each stage is evaluated into its row of ``K`` with preallocated work vectors
+    (:func:`_stages`, :func:`_error`; the controller :class:`_StepControl`).
     """
-    n = ode.n
     y = np.array(y0, float)
-    atol = np.ascontiguousarray(atol, float)
-    rtol = np.array(float(rtol))          # 0-d: an array operand is cheaper than a Python float
-    t = 0.0
-    C, D = _RO_C, _RO_D
-    a, CC7, D7, d23 = _rodas_coefficients()
-    CI = np.empty((6, 7))
-    hmax = min(max_step, t_end)
-    h = min(1e-5, hmax)
-    K = np.zeros((7, n))                  # stages 0..5, ∂f/∂t in row 6
-    Kst = K[:6]
-    K0, K4, K5 = K[0], K[4], K[5]
-    ya = np.empty(n)                      # a stage's argument
-    tmp = np.empty(n)
-    absy, absn = np.abs(y), np.empty(n)   # |y| and |y_new|
-    sk = np.empty(n)
+    w = _Work(ode.n, y, atol, rtol)
+    ctl = _StepControl(t_end, max_step)
+    report = progress_reporter(progress, t_end, _time.perf_counter() if wall0 is None else wall0)
     store = SegmentStore(y)
-    steps = 0
-    failure = None
-    reject = False
-    h_acc, err_acc, n_acc = h, 1.0, 0
-    next_report = 0.1
-    wall0 = _time.perf_counter() if wall0 is None else wall0
+    t, steps, failure = 0.0, 0, None
     f0 = ode.f(t, y)
     ft = ode.jac(t, y)
-    last = False
     while True:
-        if not reject:
-            if t + 1.0001 * h >= t_end:
-                h = t_end - t
-                last = True
+        h = ctl.propose(t)
         if h <= 1e-14 * max(t, 1e-3):
             failure = (t, f"step size underflow (h = {h:.3g} s)", y)
             break
         if not ode.factor(1.0 / (h * _RO_G)):
-            h *= 0.5
-            reject, last = True, False
+            ctl.retry(0.5)
             continue
-        ih = 1.0 / h
-        K[6] = ft
-        np.multiply(CC7, ih, out=CI)
-        CI += h * D7
-        np.multiply(ft, h * D[0], out=K0)
-        K0 += f0
-        ode.solve(K0)
-        for i in (1, 2, 3):
-            np.dot(a[i], K[:i], out=ya)
-            ya += y
-            Ki = ode.f(t + C[i] * h, ya, out=K[i])
-            Ki += np.dot(CI[i], K, out=tmp)      # rows i..5 weigh 0 (and hold no NaN: see below)
-            ode.solve(Ki)
-        y56 = np.dot(a[4], K[:4], out=ya)
-        y56 += y                          # y5
-        ode.f(t + h, y56, out=K4)
-        K4 += np.dot(CI[4, :4], K[:4], out=tmp)
-        ode.solve(K4)
-        y56 += K4                         # y6 = y5 + K4
-        ode.f(t + h, y56, out=K5)
-        K5 += np.dot(CI[5, :5], K[:5], out=tmp)
-        ode.solve(K5)
-        ynew = y56 + K5
-        np.abs(ynew, out=absn)
-        np.maximum(absy, absn, out=sk)
-        sk *= rtol
-        sk += atol
-        np.divide(K5, sk, out=sk)
-        err = math.sqrt(float(sk @ sk) / n)
+        ynew = _stages(ode, w, t, h, y, f0, ft)
+        err = _error(w, ynew)
         if not math.isfinite(err):
-            Kst.fill(0.0)                 # no NaN left in rows that the retry weighs by 0 (0·NaN = NaN)
-            h *= 0.2
-            reject, last = True, False
+            w.K[:6].fill(0.0)             # no NaN left in rows that the retry weighs by 0 (0·NaN = NaN)
+            ctl.retry(0.2)
             continue
-        fac = max(1.0 / 6.0, min(5.0, err ** 0.25 / 0.9))
-        hnew = h / fac
-        if err <= 1.0:
-            n_acc += 1
-            if n_acc > 1:
-                fg = (h_acc / h) * (err * err / err_acc) ** 0.25 / 0.9
-                fg = max(1.0 / 6.0, min(5.0, fg))
-                fac = max(fac, fg)
-                hnew = h / fac
-            h_acc, err_acc = h, max(1e-2, err)
-            np.dot(d23, K[:5], out=store.next_d())
-            store.push(t, h, ynew)
-            steps += 1
-            t = t_end if last else t + h
-            y = ynew
-            absy, absn = absn, absy
-            if on_step is not None:
-                on_step(t, store)
-            if last:
-                break
-            hnew = min(hnew, hmax)
-            if reject:
-                hnew = min(hnew, h)
-            reject = False
-            h = hnew
-            f0 = ode.f(t, y, out=f0)
-            if not math.isfinite(f0.sum()) and not np.isfinite(f0).all():
-                failure = (t, "the right-hand side became non-finite", y)
-                break
-            ft = ode.jac(t, y)
-            if progress is not None and t >= next_report * t_end - 1e-15 and _time.perf_counter() - wall0 > 1.0:
-                while next_report * t_end <= t + 1e-15 and next_report <= 1.0 + 1e-9:
-                    next_report += 0.1
-                progress(f"t = {t:.4g} s of {t_end:g} s ({100 * t / t_end:.0f} %), {steps} steps, "
-                         f"{_time.perf_counter() - wall0:.1f} s")
-        else:
-            reject, last = True, False
-            h = hnew
+        if err > 1.0:
+            ctl.rejected(err)
+            continue
+        last = ctl.last
+        ctl.accepted(err)
+        np.dot(w.d23, w.K[:5], out=store.next_d())
+        store.push(t, h, ynew)
+        steps += 1
+        t = t_end if last else t + h
+        y = ynew
+        w.absy, w.absn = w.absn, w.absy
+        if on_step is not None:
+            on_step(t, store)
+        if last:
+            break
+        f0 = ode.f(t, y, out=f0)
+        if not math.isfinite(f0.sum()) and not np.isfinite(f0).all():
+            failure = (t, "the right-hand side became non-finite", y)
+            break
+        ft = ode.jac(t, y)
+        report(t, steps)
     return steps, failure, t, y, store.segments()
 
 

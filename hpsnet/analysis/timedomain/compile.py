@@ -124,56 +124,90 @@ class CompiledTime(GeneratedFunctions):
 
 
 def compile_time(model, sc: Scenario, ts: TimeSymbolic | None = None) -> CompiledTime:
+    """The compiled system of ``model`` under ``sc``: derived (unless ``ts`` is given), the mass
+    matrix's pattern, the residuals' sources and their sparse Jacobian blocks, the fast path's
+    kernels where it applies, and the output signals."""
+    ts = derive(model, sc) if ts is None else ts
+    patterns: dict = {}
+    A_e, a_diag, a_state = _mass_pattern(ts, patterns)
+    src, by = _residual_sources(ts, A_e, a_state, patterns)
+    if a_diag and not len(ts.g):
+        _fast_kernels(ts, A_e, by, src, patterns)
+    names = sc.outputs if sc.outputs is not None else ts.columns
+    src["td_out"] = _output_source(model, sc, ts, names)
+    ct = CompiledTime(
+        file=model.file, model_name=model.name, scenario=sc, params=[p.name for p in ts.params],
+        values=np.array([model.symbols[p.name] for p in ts.params], float), states=[s.name for s in ts.y],
+        algebraic=[s.name for s in ts.z], n_mech=ts.n_mech, dofs=list(ts.dofs), state_kinds=list(ts.state_kinds),
+        columns=list(names), sources=src, patterns=patterns, a_diagonal=a_diag, a_state=a_state)
+    if "td_fk" in src:
+        ct.fast_order()        # computed now, cached with the system: a warm run needs no scipy.sparse
+    return ct
+
+
+def _pattern(patterns, name, entries, shape):
+    patterns[name] = (np.array([i for (i, _, _) in entries], dtype=np.int64), np.array([j for (_, j, _) in entries], dtype=np.int64), shape)
+
+
+def _column(entries):
+    import sympy as sp
+
+    return sp.Matrix([[e] for (_, _, e) in entries]) if entries else sp.zeros(0, 1)
+
+
+def _mass_pattern(ts: TimeSymbolic, patterns: dict):
+    """The non-zero entries of A, and whether A is diagonal (and constant) or depends on the state."""
+    nd = len(ts.b)
+    A_e = [(i, j, ts.A[i, j]) for i in range(ts.A.shape[0]) for j in range(ts.A.shape[1]) if ts.A[i, j] != 0]
+    _pattern(patterns, "A", A_e, (nd, nd))
+    ystate = set(ts.y)
+    a_state = any(e.free_symbols & ystate for (_, _, e) in A_e)
+    a_diag = all(i == j for (i, j, _) in A_e) and len(A_e) == nd and not a_state
+    return A_e, a_diag, a_state
+
+
+def _residual_sources(ts: TimeSymbolic, A_e, a_state: bool, patterns: dict):
+    """The sources of A (``td_A``, with ``td_Ay`` when it depends on the state), b (``td_b``), the
+    Jacobian blocks (``td_jac``) and g (``td_g``); and ∂b/∂y's entries (for the fast kernels)."""
     import sympy as sp
 
     from hpsnet.assembly.codegen import generate
 
-    ts = derive(model, sc) if ts is None else ts
     head = list(ts.params) + [ts.t]
     allv = head + list(ts.y) + list(ts.z)
-    nd = len(ts.b)
-    na = len(ts.g)
-    ny = len(ts.y)
-    patterns = {}
-
-    def col(entries):
-        return sp.Matrix([[e] for (_, _, e) in entries]) if entries else sp.zeros(0, 1)
-
-    def pat(name, entries, shape):
-        patterns[name] = (np.array([i for (i, _, _) in entries], dtype=np.int64), np.array([j for (_, j, _) in entries], dtype=np.int64), shape)
-
-    A_e = [(i, j, ts.A[i, j]) for i in range(ts.A.shape[0]) for j in range(ts.A.shape[1]) if ts.A[i, j] != 0]
-    pat("A", A_e, (nd, nd))
-    ystate = set(ts.y)
-    a_state = any(e.free_symbols & ystate for (_, _, e) in A_e)
-    a_diag = all(i == j for (i, j, _) in A_e) and len(A_e) == nd and not a_state
+    nd, na, ny = len(ts.b), len(ts.g), len(ts.y)
     by = _sparse_entries(ts.b, ts.y)
     bz = _sparse_entries(ts.b, ts.z)
     gy = _sparse_entries(ts.g, ts.y)
     gz = _sparse_entries(ts.g, ts.z)
-    pat("b_y", by, (nd, ny))
-    pat("b_z", bz, (nd, na))
-    pat("g_y", gy, (na, ny))
-    pat("g_z", gz, (na, na))
+    _pattern(patterns, "b_y", by, (nd, ny))
+    _pattern(patterns, "b_z", bz, (nd, na))
+    _pattern(patterns, "g_y", gy, (na, ny))
+    _pattern(patterns, "g_z", gz, (na, na))
     if a_state:
         # configuration-dependent inertia: A(y) per call and ∂(A·ẏ_d)/∂y for the Jacobian (ẏ_d = the dsyms)
         Ad = ts.A * sp.Matrix(ts.dsyms)
         ay = _sparse_entries(list(Ad), ts.y)
-        pat("A_y", ay, (nd, ny))
-        a_src = {"td_A": generate("td_A", allv, [col(A_e)], scalar=True),
-                 "td_Ay": generate("td_Ay", allv + list(ts.dsyms), [col(ay)], scalar=True)}
+        _pattern(patterns, "A_y", ay, (nd, ny))
+        a_src = {"td_A": generate("td_A", allv, [_column(A_e)], scalar=True),
+                 "td_Ay": generate("td_Ay", allv + list(ts.dsyms), [_column(ay)], scalar=True)}
     else:
-        a_src = {"td_A": generate("td_A", list(ts.params), [col(A_e)], scalar=True)}
+        a_src = {"td_A": generate("td_A", list(ts.params), [_column(A_e)], scalar=True)}
     src = {
         **a_src,
         "td_b": generate("td_b", allv, [sp.Matrix([[e] for e in ts.b]) if ts.b else sp.zeros(0, 1)], scalar=True),
-        "td_jac": generate("td_jac", allv, [col(by), col(bz), col(gy), col(gz)], scalar=True),
+        "td_jac": generate("td_jac", allv, [_column(by), _column(bz), _column(gy), _column(gz)], scalar=True),
     }
     if na:
-        src["td_g"] = generate("td_g", allv, [sp.Matrix([[e] for e in ts.g]), col(gz)], scalar=True)
-    if a_diag and not na:
-        _fast_kernels(ts, A_e, by, src, patterns)
-    names = sc.outputs if sc.outputs is not None else ts.columns
+        src["td_g"] = generate("td_g", allv, [sp.Matrix([[e] for e in ts.g]), _column(gz)], scalar=True)
+    return src, by
+
+
+def _output_source(model, sc: Scenario, ts: TimeSymbolic, names) -> str:
+    """The source of the output columns ``names`` (each a signal of states, parameters and t), vectorised
+    over samples: every argument row is an array of samples, t the vectorised extra argument."""
+    import sympy as sp
+
     exprs = []
     for nme in names:
         if nme not in ts.namespace:
@@ -186,16 +220,7 @@ def compile_time(model, sc: Scenario, ts: TimeSymbolic | None = None) -> Compile
         if extra:
             raise ModelError(f"signal {nme!r} depends on {', '.join(sorted(str(x) for x in extra))}, which is not a state "
                              "(a time derivative or an eliminated quantity)", file=model.file, where=f"signal {nme!r}")
-    # vectorised over samples: every argument row is an array of samples; t the vectorised extra argument
-    src["td_out"] = _generate_outputs("td_out", list(ts.params) + list(ts.y) + list(ts.z), exprs, ts.t)
-    ct = CompiledTime(
-        file=model.file, model_name=model.name, scenario=sc, params=[p.name for p in ts.params],
-        values=np.array([model.symbols[p.name] for p in ts.params], float), states=[s.name for s in ts.y],
-        algebraic=[s.name for s in ts.z], n_mech=ts.n_mech, dofs=list(ts.dofs), state_kinds=list(ts.state_kinds),
-        columns=list(names), sources=src, patterns=patterns, a_diagonal=a_diag, a_state=a_state)
-    if "td_fk" in src:
-        ct.fast_order()        # computed now, cached with the system: a warm run needs no scipy.sparse
-    return ct
+    return _generate_outputs("td_out", list(ts.params) + list(ts.y) + list(ts.z), exprs, ts.t)
 
 
 def _fast_kernels(ts: TimeSymbolic, A_e, by, src: dict, patterns: dict) -> None:

@@ -29,10 +29,11 @@ from __future__ import annotations
 
 import math
 import time as _time
+from dataclasses import dataclass
 
 import numpy as np
 
-from hpsnet.analysis.numerics.rosenbrock import dense_output, rodas4
+from hpsnet.analysis.numerics.rosenbrock import dense_output, progress_reporter, rodas4
 from .compile import compiled
 from .initial import initial_state, state_scales
 from .problem import FastODE, InnerFailure, Problem
@@ -73,171 +74,224 @@ def check_grid(ct, sc: Scenario) -> int:
 STREAM_BLOCK = 2048
 
 
+class _Sampler:
+    """The output grid of a run and what is known on it: the states ``Ys`` and algebraic unknowns
+    ``Zs`` up to sample ``filled``, the output columns ``data`` up to sample ``emitted`` (handed to
+    the ``sink`` too), and the time spent producing output while the integration runs
+    (``output_s``)."""
+
+    def __init__(self, prob, sc, sink):
+        t_end = sc.t_end
+        dt = 1.0 / sc.sample_rate
+        ngrid = int(math.floor(t_end / dt + 1e-9)) + 1
+        grid = np.arange(ngrid) * dt
+        if grid[-1] < t_end - 1e-12 * t_end:
+            grid = np.append(grid, t_end)
+        self.prob, self.grid, self.sink, self.n = prob, grid, sink, prob.n
+        self.Ys = np.empty((prob.n, grid.size))
+        self.Zs = np.empty((prob.na, grid.size))
+        self.data = np.empty((len(prob.ct.columns), grid.size))
+        self.filled = 0
+        self.emitted = 0
+        self.output_s = 0.0
+
+    def start(self, y0):
+        """Sample 0 is the initial state (and its algebraic unknowns)."""
+        self.Ys[:, 0] = y0
+        if self.prob.na:
+            self.Zs[:, 0] = self.prob.solve_z(0.0, y0)
+        self.filled = 1
+
+    def emit_upto(self, j1):
+        """The output columns of samples [emitted, j1), to the sink too."""
+        if j1 > self.emitted:
+            j0 = self.emitted
+            block = self.prob.outputs(self.grid[j0:j1], self.Ys[:, j0:j1], self.Zs[:, j0:j1])   # sample-major rows
+            self.data[:, j0:j1] = block
+            self.emitted = j1
+            if self.sink is not None:
+                self.sink.push(self.grid[j0:j1], block)
+
+    def fill_dense(self, tt, dense_fn):
+        """The samples up to ``tt`` from ``dense_fn(ts)`` -> (n, len(ts)) (the scipy solvers, RK4)."""
+        prob, filled = self.prob, self.filled
+        j1 = int(np.searchsorted(self.grid, tt, side="right"))
+        if j1 > filled:
+            ts = self.grid[filled:j1]
+            Y = dense_fn(ts)
+            self.Ys[:, filled:j1] = Y.reshape(self.n, -1)
+            if prob.na:
+                for k, tk in enumerate(ts):
+                    self.Zs[:, filled + k] = prob.solve_z(tk, self.Ys[:, filled + k])
+            self.filled = j1
+
+    def fill_segments(self, segs, j1, rows):
+        """The samples [filled, j1) from RODAS4's steps (``rows``: the integrator's state order)."""
+        dense_output(segs, self.grid[self.filled:j1], self.n, rows=rows, out=self.Ys[:, self.filled:j1])
+        self.filled = j1
+
+    def streamer(self, rows):
+        """``on_step(t, store)`` for :func:`rodas4`: the samples strictly before the step's end are
+        final; sample and emit them a block of :data:`STREAM_BLOCK` at a time (timed apart: output
+        is not integration)."""
+        grid = self.grid
+
+        def on_step(tt, store):
+            if grid[min(self.filled + STREAM_BLOCK, grid.size - 1)] < tt * (1.0 - 1e-12):
+                t0 = _time.perf_counter()
+                j1 = int(np.searchsorted(grid, tt * (1.0 - 1e-12), side="left"))
+                self.fill_segments(store.segments(), j1, rows)
+                self.emit_upto(j1)
+                self.output_s += _time.perf_counter() - t0
+        return on_step
+
+    def finish_segments(self, segs, t_last, rows):
+        """After RODAS4: the samples up to the time reached (with no accepted step sample 0 stays y0)."""
+        j1 = int(np.searchsorted(self.grid, t_last + 1e-12 * max(1.0, t_last), side="right"))
+        if segs[0].size:
+            self.fill_segments(segs, j1, rows)
+        self.filled = j1
+
+
+@dataclass
+class _Run:
+    """What one of the integration loops reports: steps taken, the failure (None, or (t, message,
+    y)) and the time reached."""
+
+    steps: int = 0
+    failure: tuple | None = None
+    t_last: float = 0.0
+
+
 def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: str | None = None, rk4_step: float | None = None,
-              keep_states: bool = False, sink=None) -> Result:
+              keep_states: bool = False, sink=None, kernel: str | None = None) -> Result:
     """Integrate ``prob`` over [0, sc.t_end]; raises :class:`IntegrationError` (with ``partial``) on failure.
 
     ``sink``: an object with ``push(t, data)`` (e.g. a :class:`~hpsnet.analysis.timedomain.stream.CSVStream`)
     that receives the output rows in order -- with RODAS4 in blocks of :data:`STREAM_BLOCK` rows as
-    the integration passes them, with the other methods at the end.  The caller closes it."""
-    ct = prob.ct
-    check_grid(ct, sc)
+    the integration passes them, with the other methods at the end.  The caller closes it.
+
+    The stages: the grid and the initial state; the solver's set-up (timed apart); one of the loops
+    (:func:`_run_rk4`, :func:`_run_rodas`, :func:`_run_scipy`); the statistics; the result (or the
+    error naming the culprit)."""
+    check_grid(prob.ct, sc)
     method = method or sc.method
     y0 = initial_state(prob, sc) if y0 is None else np.asarray(y0, float)
-    n = len(y0)
-    t_end = sc.t_end
-    dt = 1.0 / sc.sample_rate
-    ngrid = int(math.floor(t_end / dt + 1e-9)) + 1
-    grid = np.arange(ngrid) * dt
-    if grid[-1] < t_end - 1e-12 * t_end:
-        grid = np.append(grid, t_end)
-    scale = state_scales(ct, y0)
-    atol = (sc.atol if sc.atol is not None else None)
-    atol_v = np.full(n, atol) if atol is not None else sc.rtol * scale
-    Ys = np.empty((n, grid.size))
-    Zs = np.empty((prob.na, grid.size))
-    data = np.empty((len(ct.columns), grid.size))
-    filled = 0
-    emitted = 0
-
-    def emit_upto(j1):
-        """The output columns of samples [emitted, j1), to the sink too."""
-        nonlocal emitted
-        if j1 > emitted:
-            j0 = emitted
-            block = prob.outputs(grid[j0:j1], Ys[:, j0:j1], Zs[:, j0:j1])   # a view of sample-major rows
-            data[:, j0:j1] = block
-            emitted = j1
-            if sink is not None:
-                sink.push(grid[j0:j1], block)
-    # the solver's set-up (importing LAPACK, the band ordering) is timed apart from the integration
+    scale = state_scales(prob.ct, y0)
+    atol_v = np.full(len(y0), sc.atol) if sc.atol is not None else sc.rtol * scale
+    out = _Sampler(prob, sc, sink)
     t_setup = _time.perf_counter()
     ode = FastODE(prob) if rk4_step is None and method == "Rodas" and prob.fast else None
     setup_s = _time.perf_counter() - t_setup
     wall0 = _time.perf_counter()
-    output_s = 0.0
-    steps = 0
-    next_report = 0.1
-    failure = None
-    t_last = 0.0
-
-    def fill_upto(tt, dense_fn):
-        nonlocal filled
-        j1 = int(np.searchsorted(grid, tt, side="right"))
-        if j1 > filled:
-            ts = grid[filled:j1]
-            Y = dense_fn(ts)
-            Ys[:, filled:j1] = Y.reshape(n, -1)
-            if prob.na:
-                for k, tk in enumerate(ts):
-                    Zs[:, filled + k] = prob.solve_z(tk, Ys[:, filled + k])
-            filled = j1
-
     if rk4_step is not None:
-        # fixed-step classical RK4 (reference / benchmark)
-        h = rk4_step
-        y = y0.copy()
-        tt = 0.0
-        Ys[:, 0] = y
-        if prob.na:
-            Zs[:, 0] = prob.solve_z(0.0, y)
-        filled = 1
-        try:
-            while tt < t_end - 1e-15:
-                hh = min(h, t_end - tt)
-                k1 = prob.rhs(tt, y)
-                k2 = prob.rhs(tt + hh / 2, y + hh / 2 * k1)
-                k3 = prob.rhs(tt + hh / 2, y + hh / 2 * k2)
-                k4 = prob.rhs(tt + hh, y + hh * k3)
-                yn = y + hh / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-                t0, y0s = tt, y
-                tt, y = tt + hh, yn
-                steps += 1
-                if not np.all(np.isfinite(y)):
-                    failure = (tt, "a state became non-finite", y)
-                    break
-                fill_upto(tt, lambda ts, t0=t0, y0s=y0s, y1=y, hh=hh: y0s[:, None] + (y1 - y0s)[:, None] * ((ts - t0) / hh)[None, :])
-                t_last = tt
-        except InnerFailure as exc:
-            failure = (exc.t, str(exc), y)
+        run = _run_rk4(prob, sc, out, y0, rk4_step)
     elif ode is not None:
-        Ys[:, 0] = y0
-        yp0 = y0[ode.perm]
-
-        def on_step(tt, store):
-            # the samples strictly before the step's end are final: sample and emit them a block at a
-            # time (timed apart: output is not integration)
-            nonlocal filled, output_s
-            if grid[min(filled + STREAM_BLOCK, grid.size - 1)] < tt * (1.0 - 1e-12):
-                t0 = _time.perf_counter()
-                j1 = int(np.searchsorted(grid, tt * (1.0 - 1e-12), side="left"))
-                dense_output(store.segments(), grid[filled:j1], n, rows=ode.iperm, out=Ys[:, filled:j1])
-                filled = j1
-                emit_upto(j1)
-                output_s += _time.perf_counter() - t0
-
-        steps, fail, t_last, y_last, segs = rodas4(ode, yp0, t_end, sc.rtol, atol_v[ode.perm], sc.max_step,
-                                                   progress=progress, wall0=wall0, on_step=on_step)
-        j1 = int(np.searchsorted(grid, t_last + 1e-12 * max(1.0, t_last), side="right"))
-        if segs[0].size:               # no accepted step: the sample at t = 0 is y0 (set above)
-            dense_output(segs, grid[filled:j1], n, rows=ode.iperm, out=Ys[:, filled:j1])
-        filled = j1
-        if fail is not None:
-            failure = (fail[0], fail[1], np.asarray(fail[2])[ode.iperm])
+        run = _run_rodas(ode, sc, out, y0, atol_v, progress, wall0)
     else:
-        from scipy import integrate as si      # only here: RODAS4 and RK4 do not need it
+        method = "Radau" if method == "Rodas" else method     # an index-1 DAE or a non-diagonal A: scipy
+        run = _run_scipy(prob, sc, out, y0, atol_v, method, progress, wall0)
+    wall = _time.perf_counter() - wall0 - out.output_s
+    stats = _stats(prob, sc, run, "RK4" if rk4_step is not None else method, wall, setup_s, out.output_s, len(y0))
+    return _result(prob, sc, out, run, stats, scale, keep_states)
 
-        if method == "Rodas":          # an index-1 DAE or a non-diagonal A: the scipy solver
-            method = "Radau"
-        cls = {"BDF": si.BDF, "Radau": si.Radau, "LSODA": si.LSODA}[method]
-        jac = prob.jac if method != "LSODA" else (lambda t, y: prob.jac(t, y).toarray())
-        kw = dict(rtol=sc.rtol, atol=atol_v, jac=jac)
-        if math.isfinite(sc.max_step):
-            kw["max_step"] = sc.max_step
-        if method == "LSODA":
-            kw.pop("jac")
-            kw["jac"] = jac
-        solver = None
-        try:
-            solver = cls(prob.rhs, 0.0, y0, t_end, **kw)
-            Ys[:, 0] = y0
-            if prob.na:
-                Zs[:, 0] = prob.solve_z(0.0, y0)
-            filled = 1
-            while solver.status == "running":
-                msg = solver.step()
-                if solver.status == "failed":
-                    failure = (solver.t, msg or "step failed", solver.y)
-                    break
-                steps += 1
-                if not np.all(np.isfinite(solver.y)):
-                    failure = (solver.t, "a state became non-finite", solver.y)
-                    break
-                fill_upto(solver.t, solver.dense_output())
-                t_last = solver.t
-                if progress is not None and solver.t >= next_report * t_end - 1e-15 and _time.perf_counter() - wall0 > 1.0:
-                    while next_report * t_end <= solver.t + 1e-15 and next_report <= 1.0 + 1e-9:
-                        next_report += 0.1
-                    progress(f"t = {solver.t:.4g} s of {t_end:g} s ({100 * solver.t / t_end:.0f} %), {steps} steps, "
-                             f"{_time.perf_counter() - wall0:.1f} s")
-        except InnerFailure as exc:
-            failure = (exc.t, str(exc), solver.y if solver is not None else y0)
-        except (ValueError, ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError) as exc:
-            failure = (t_last, f"{exc.__class__.__name__}: {exc}", solver.y if solver is not None else y0)
-    wall = _time.perf_counter() - wall0 - output_s
-    stats = {"wall_s": wall, "setup_s": setup_s, "output_s": output_s, "steps": steps, "nfev": prob.nfev, "njev": prob.njev, "newton_iterations": prob.nnewton,
-             "method": "RK4" if rk4_step is not None else method, "rtol": sc.rtol, "n_states": n, "n_algebraic": prob.na}
+
+def _run_rk4(prob, sc, out: _Sampler, y0, h) -> _Run:
+    """Fixed-step classical RK4 (reference / benchmark), linear between the steps."""
+    run = _Run()
+    y = y0.copy()
+    tt = 0.0
+    out.start(y)
+    t_end = sc.t_end
+    try:
+        while tt < t_end - 1e-15:
+            hh = min(h, t_end - tt)
+            k1 = prob.rhs(tt, y)
+            k2 = prob.rhs(tt + hh / 2, y + hh / 2 * k1)
+            k3 = prob.rhs(tt + hh / 2, y + hh / 2 * k2)
+            k4 = prob.rhs(tt + hh, y + hh * k3)
+            yn = y + hh / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            t0, y0s = tt, y
+            tt, y = tt + hh, yn
+            run.steps += 1
+            if not np.all(np.isfinite(y)):
+                run.failure = (tt, "a state became non-finite", y)
+                break
+            out.fill_dense(tt, lambda ts, t0=t0, y0s=y0s, y1=y, hh=hh: y0s[:, None] + (y1 - y0s)[:, None] * ((ts - t0) / hh)[None, :])
+            run.t_last = tt
+    except InnerFailure as exc:
+        run.failure = (exc.t, str(exc), y)
+    return run
+
+
+def _run_rodas(ode: FastODE, sc, out: _Sampler, y0, atol_v, progress, wall0) -> _Run:
+    """hpsnet's RODAS4 on the banded fast path; the output is sampled and emitted as it comes."""
+    out.Ys[:, 0] = y0                   # sample 0 stays unfilled: the dense output of the first step gives it
+    steps, fail, t_last, y_last, segs = rodas4(ode, y0[ode.perm], sc.t_end, sc.rtol, atol_v[ode.perm], sc.max_step,
+                                               progress=progress, wall0=wall0, on_step=out.streamer(ode.iperm))
+    out.finish_segments(segs, t_last, ode.iperm)
+    failure = None if fail is None else (fail[0], fail[1], np.asarray(fail[2])[ode.iperm])
+    return _Run(steps, failure, t_last)
+
+
+def _run_scipy(prob, sc, out: _Sampler, y0, atol_v, method, progress, wall0) -> _Run:
+    """scipy's BDF, Radau or LSODA with the analytic Jacobian, step by step."""
+    from scipy import integrate as si      # only here: RODAS4 and RK4 do not need it
+
+    cls = {"BDF": si.BDF, "Radau": si.Radau, "LSODA": si.LSODA}[method]
+    jac = prob.jac if method != "LSODA" else (lambda t, y: prob.jac(t, y).toarray())
+    kw = dict(rtol=sc.rtol, atol=atol_v, jac=jac)
+    if math.isfinite(sc.max_step):
+        kw["max_step"] = sc.max_step
+    t_end = sc.t_end
+    report = progress_reporter(progress, t_end, wall0)
+    run, solver = _Run(), None
+    try:
+        solver = cls(prob.rhs, 0.0, y0, t_end, **kw)
+        out.start(y0)
+        while solver.status == "running":
+            msg = solver.step()
+            if solver.status == "failed":
+                run.failure = (solver.t, msg or "step failed", solver.y)
+                break
+            run.steps += 1
+            if not np.all(np.isfinite(solver.y)):
+                run.failure = (solver.t, "a state became non-finite", solver.y)
+                break
+            out.fill_dense(solver.t, solver.dense_output())
+            run.t_last = solver.t
+            report(solver.t, run.steps)
+    except InnerFailure as exc:
+        run.failure = (exc.t, str(exc), solver.y if solver is not None else y0)
+    except (ValueError, ZeroDivisionError, FloatingPointError, np.linalg.LinAlgError) as exc:
+        run.failure = (run.t_last, f"{exc.__class__.__name__}: {exc}", solver.y if solver is not None else y0)
+    return run
+
+
+def _stats(prob, sc, run: _Run, method, wall, setup_s, output_s, n) -> dict:
+    """``Result.stats``: ``wall_s`` the integration's own wall time, ``setup_s`` the solver's set-up
+    before it, ``output_s`` the output sampled during it; the counts and settings."""
+    stats = {"wall_s": wall, "setup_s": setup_s, "output_s": output_s, "steps": run.steps, "nfev": prob.nfev,
+             "njev": prob.njev, "newton_iterations": prob.nnewton, "method": method, "rtol": sc.rtol, "n_states": n,
+             "n_algebraic": prob.na}
     if prob.initial_report is not None:
         stats["initial_state"] = prob.initial_report
-    emit_upto(filled)
-    Yk, tk = Ys[:, :filled], grid[:filled]
-    res = Result(tk, list(ct.columns), data[:, :filled], complete=failure is None, stats=stats, t_reached=t_last if failure else t_end,
-                 states=Yk.copy() if keep_states else None)
-    if failure is not None:
-        tf, msg, yf = failure
+    return stats
+
+
+def _result(prob, sc, out: _Sampler, run: _Run, stats, scale, keep_states) -> Result:
+    """The sampled :class:`Result` (the last outputs emitted); a failure raises
+    :class:`IntegrationError` with it as ``partial`` and the culprit named."""
+    out.emit_upto(out.filled)
+    Yk, tk = out.Ys[:, :out.filled], out.grid[:out.filled]
+    ct = prob.ct
+    res = Result(tk, list(ct.columns), out.data[:, :out.filled], complete=run.failure is None, stats=stats,
+                 t_reached=run.t_last if run.failure else sc.t_end, states=Yk.copy() if keep_states else None)
+    if run.failure is not None:
+        tf, msg, yf = run.failure
         culprit = _culprit(prob, tf, np.asarray(yf, float), scale)
         raise IntegrationError(
-            f"integration failed at t = {tf:.6g} s of {t_end:g} s: {msg}; {culprit}",
+            f"integration failed at t = {tf:.6g} s of {sc.t_end:g} s: {msg}; {culprit}",
             file=ct.file, where=f"scenario {sc.name!r}", t_reached=float(tf), state=culprit, partial=res)
     return res
 

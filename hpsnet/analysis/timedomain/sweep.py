@@ -112,6 +112,27 @@ def sweep_scenario(path, scenario, param, values, *, signal="boost_force", windo
     if t_end is not None and not t_end > 0:
         raise ModelError(f"t_end must be > 0, got {t_end:g}", file=path, where="--t-end")
     ct = compiled(path, scenario, t_end=t_end, use_cache=use_cache)
+    band = _check_arguments(ct, path, param, signal, jobs, band)
+    window = clip_window(window, ct.scenario.t_end)
+    fexpr = parse_frequency(frequency, ct) if frequency else None
+    work = [(ct, param, v, signal, window, band, fexpr) for v in values]
+    if say:
+        say(f"{len(values)} simulation(s) of scenario {ct.scenario.name!r} over {ct.scenario.t_end:g} s; "
+            f"{signal} ripple in [{window[0]:g}, {window[1]:g}] s")
+    rows = _run_all(work, jobs, param, say)
+    if all(r["amplitude"] is None for r in rows):
+        raise ModelError(f"every simulation of the sweep failed; first: {rows[0]['error']}", file=path)
+    warning = _free_mode_warning(rows) if fexpr is None else None
+    if warning and say:
+        say("warning: " + warning)
+    return {"model": ct.model_name, "scenario": ct.scenario.name, "param": param, "signal": signal,
+            "window": list(window), "t_end": ct.scenario.t_end, "rows": rows, "peak": peak(rows),
+            "frequency": frequency, "warning": warning,
+            "failed": sum(r["amplitude"] is None for r in rows)}
+
+
+def _check_arguments(ct, path, param, signal, jobs, band):
+    """The parameter, the signal, ``jobs`` and ``band`` validated (one-line errors); the band as a tuple."""
     if param not in ct.params:
         raise ModelError(f"unknown parameter {param!r}{suggest(param, ct.params)}; give a parameter symbol "
                          f"(component.param or a [parameters] name)", file=path, where="--param")
@@ -123,13 +144,12 @@ def sweep_scenario(path, scenario, param, values, *, signal="boost_force", windo
     band = tuple(band) if band else None
     if band is not None and not 0 <= band[0] < band[1]:
         raise ModelError(f"--band: need 0 <= F0 < F1, got {band[0]:g} {band[1]:g}", where="--band")
-    window = clip_window(window, ct.scenario.t_end)
-    fexpr = parse_frequency(frequency, ct) if frequency else None
-    work = [(ct, param, v, signal, window, band, fexpr) for v in values]
+    return band
+
+
+def _run_all(work, jobs, param, say):
+    """The rows of the sweep in the order of ``work``: in this process, or ``jobs`` processes."""
     rows = [None] * len(work)
-    if say:
-        say(f"{len(values)} simulation(s) of scenario {ct.scenario.name!r} over {ct.scenario.t_end:g} s; "
-            f"{signal} ripple in [{window[0]:g}, {window[1]:g}] s")
 
     def report(n, r):
         say(f"[{n + 1}/{len(work)}] {param} = {r['value']:g}: "
@@ -140,30 +160,27 @@ def sweep_scenario(path, scenario, param, values, *, signal="boost_force", windo
             rows[i] = sweep_one(job)
             if say:
                 report(i, rows[i])
-    else:
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        return rows
+    from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        with ProcessPoolExecutor(max_workers=jobs) as ex:
-            futs = {ex.submit(sweep_one, job): i for i, job in enumerate(work)}
-            for n, fu in enumerate(as_completed(futs)):
-                i = futs[fu]
-                rows[i] = fu.result()
-                if say:
-                    report(n, rows[i])
-    if all(r["amplitude"] is None for r in rows):
-        raise ModelError(f"every simulation of the sweep failed; first: {rows[0]['error']}", file=path)
-    pk = peak(rows)
-    warning = None
-    ok = [r for r in rows if r["amplitude"] is not None]
-    if fexpr is None and len(ok) >= 3:
-        fs = [r["ripple_hz"] for r in ok]
-        if max(fs) - min(fs) < 0.02 * (sum(fs) / len(fs)):
-            warning = (f"the dominant frequency hardly changes over the sweep ({min(fs):.2f}-{max(fs):.2f} Hz): it is a free "
-                       f"mode of the model rather than the forcing; give the forcing frequency with --frequency EXPR "
-                       f"(e.g. \"pump.vanes*pump.speed_rpm/60\") or a --band")
+    with ProcessPoolExecutor(max_workers=jobs) as ex:
+        futs = {ex.submit(sweep_one, job): i for i, job in enumerate(work)}
+        for n, fu in enumerate(as_completed(futs)):
+            i = futs[fu]
+            rows[i] = fu.result()
             if say:
-                say("warning: " + warning)
-    return {"model": ct.model_name, "scenario": ct.scenario.name, "param": param, "signal": signal,
-            "window": list(window), "t_end": ct.scenario.t_end, "rows": rows, "peak": pk,
-            "frequency": frequency, "warning": warning,
-            "failed": sum(r["amplitude"] is None for r in rows)}
+                report(n, rows[i])
+    return rows
+
+
+def _free_mode_warning(rows):
+    """A warning when the dominant frequency hardly changes over the sweep (a free mode, not the forcing)."""
+    ok = [r for r in rows if r["amplitude"] is not None]
+    if len(ok) < 3:
+        return None
+    fs = [r["ripple_hz"] for r in ok]
+    if max(fs) - min(fs) < 0.02 * (sum(fs) / len(fs)):
+        return (f"the dominant frequency hardly changes over the sweep ({min(fs):.2f}-{max(fs):.2f} Hz): it is a free "
+                f"mode of the model rather than the forcing; give the forcing frequency with --frequency EXPR "
+                f"(e.g. \"pump.vanes*pump.speed_rpm/60\") or a --band")
+    return None
