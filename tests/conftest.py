@@ -7,7 +7,8 @@
   the caller's run-time fields (file name, scenario).  A test that needs a cold cache -- a fresh
   ``python -m hpsnet`` process, say -- gives its process its own directory, or derives with
   ``use_cache=False``.  ``cache_dir`` is that directory's path (session scope: module-scoped
-  fixtures may depend on it).
+  fixtures may depend on it).  ``HPSNET_KERNEL=python`` too: the integrations run on the python kernel
+  unless a test asks for the compiled one (tests/test_compiled.py).
 * ``run_cli``: ``hpsnet.cli.app.main`` in-process, output captured: ``code, out, err = run_cli("check",
   path)`` (arguments are converted with ``str``; one list argument works too);
   ``run_cli.json(...)`` asserts exit 0 and parses stdout; ``run_cli.error(...)`` asserts a user
@@ -50,6 +51,10 @@ def cache_dir(tmp_path_factory):
     d.mkdir(exist_ok=True)
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("HPSNET_CACHE_DIR", str(d))
+        # the python kernel by default: compiling a model's kernels with numba takes seconds, per model and per
+        # session; tests/test_compiled.py runs the compiled kernel (HPSNET_KERNEL unset or "compiled") and
+        # checks it against this one
+        mp.setenv("HPSNET_KERNEL", "python")
         yield d
 
 

@@ -1,6 +1,7 @@
 """``hpsnet simulate``: time-domain simulation of a model file under a scenario.
 
-    hpsnet simulate FILE --scenario NAME [--t-end T] [--sample-rate HZ] [--out PATH.csv|.npz] [--plot PATH.png] [--json]
+    hpsnet simulate FILE --scenario NAME [--t-end T] [--sample-rate HZ] [--kernel python|compiled]
+                    [--out PATH.csv|.npz] [--plot PATH.png] [--json]
 
 The result has a column per DOF (angle/displacement under its name, velocity
 as ``NAME.v``), per hydraulic node pressure (node id), per reaction of a
@@ -47,7 +48,7 @@ def _simulation_setup(args):
     """(CompiledTime, Scenario) with --method and --sample-rate applied; the output grid's size and the
     plot's panels checked before any work."""
     from hpsnet.analysis.timedomain import compiled
-    from hpsnet.analysis.timedomain.integrate import check_grid
+    from hpsnet.analysis.timedomain.integrate import check_grid, choose_kernel
 
     if args.t_end is not None and not args.t_end > 0:
         raise ModelError(f"t_end must be > 0, got {args.t_end:g}", file=args.file, where="--t-end")
@@ -59,7 +60,8 @@ def _simulation_setup(args):
         sc.method = args.method
     if args.sample_rate is not None:
         sc.sample_rate = float(args.sample_rate)
-    check_grid(ct, sc)                      # before any work: the output grid fits in memory
+    check_grid(ct, sc)                      # before any work: the output grid fits in memory ...
+    choose_kernel(args.kernel, None, sc.method)     # ... the kernel asked for can run here
     if args.plot:                           # ... and the panels name signals of the result
         from hpsnet.outputs.plots_time import check_panels
 
@@ -92,7 +94,7 @@ def _run_simulation(args, ct, sc):
     sink = _csv_sink(args, ct, sc)
     try:
         with stream.terminate_as_interrupt():
-            res = integrate(prob, sc, progress=progress, sink=sink)
+            res = integrate(prob, sc, progress=progress, sink=sink, kernel=args.kernel)
     except IntegrationError as exc:
         if sink is not None:
             sink.abort()
@@ -119,7 +121,8 @@ def _print_simulation(args, ct, sc, res) -> None:
 
     st = res.stats
     print(f"{ct.model_name}: scenario {sc.name!r}{' -- ' + sc.description if sc.description else ''}")
-    print(f"simulated {sc.t_end:g} s in {st['wall_s']:.2f} s ({st['method']}, {st['steps']} steps, "
+    kernel = f", {st['kernel']} kernel" if st.get("kernel") else ""
+    print(f"simulated {sc.t_end:g} s in {st['wall_s']:.2f} s ({st['method']}{kernel}, {st['steps']} steps, "
           f"{st['nfev']} RHS / {st['njev']} Jacobian evaluations, {st['n_states']} states"
           + (f", {st['n_algebraic']} algebraic" if st["n_algebraic"] else "") + ")")
     names = list(sc.signals) or res.columns[: min(len(res.columns), 8)]
@@ -141,6 +144,9 @@ def _register_simulate(add) -> None:
     p.add_argument("--out", metavar="PATH.csv|.npz", help="write the signals (header t,<signal>,...)")
     p.add_argument("--plot", metavar="PATH.png", help="draw the scenario's panels")
     p.add_argument("--method", choices=("Rodas", "Radau", "BDF", "LSODA"), default=None, help="integrator (default: the scenario's, else Rodas)")
+    p.add_argument("--kernel", choices=("python", "compiled"), default=None,
+                   help="RODAS4 in numpy (python) or compiled with the model's kernels by numba (compiled; the "
+                        "'compiled' extra); default: compiled where numba is installed, else python")
     p.add_argument("--sample-rate", type=float, default=None, metavar="HZ",
                    help="output grid [Hz] (overrides the scenario's sample_rate; default 20000)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")

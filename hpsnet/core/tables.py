@@ -403,6 +403,22 @@ class Table:
                 out += bx[r] * by[c] * A[r >> 1, c >> 1, i + (r & 1), j + (c & 1)]
         return out.reshape(shape)
 
+    def arrays(self, *, recip: bool = False) -> dict:
+        """The prepared SI arrays the evaluation runs on, for a compiled evaluator
+        (:mod:`hpsnet.analysis.numerics.rodas_compiled`).  1-D: ``x`` (breakpoints) and ``coefs``, the
+        polynomial coefficients of every derivative order (highest power first, shape
+        (K − nu, len(x) − 1)); with ``recip`` also the reciprocal integral's ``gl`` (Gauss-Legendre
+        nodes and weights on [0, 1]), sub-grid ``sx``, its segments ``sseg`` and ``G`` there.
+        2-D: ``x``, ``x2``, the Hermite patches ``A`` (2, 2, len(x), len(x2)) and ``linear``."""
+        prep = self._prepared()
+        if self.ndim == 2:
+            return {"x": prep["x"], "x2": prep["x2"], "A": prep["A"], "linear": prep["linear"]}
+        out = {"x": prep["x"], "coefs": prep["coefs"]}
+        if recip:
+            rp = self._recip_prep()
+            out.update(gl=rp["gl"], sx=rp["sx"], sseg=rp["sseg"], G=rp["G"])
+        return out
+
     # ------------------------------------------------------------------ public evaluation
     def __call__(self, *args, nu=None):
         """N(x) / N(x, x2) (scalars or arrays; SI); ``nu``: derivative order(s), e.g. 1 or (1, 0)."""

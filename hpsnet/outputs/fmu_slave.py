@@ -19,8 +19,10 @@ What it does, per FMI call:
   ``HPSNET_CACHE_DIR`` or ``~/.cache/hpsnet``; the builder warmed it), applies the parameters and the
   inputs' values and computes the initial state exactly as ``hpsnet simulate`` does (the scenario's
   ``start``: steady hydraulics with the mechanics at rest, ``initial``).
-* ``fmi2DoStep(t, h)``: integrates [t, t + h] with the scenario's integrator -- hpsnet's RODAS4
-  (:mod:`hpsnet.analysis.numerics.rosenbrock`) on the banded fast path, or scipy's Radau for an index-1 DAE -- with
+* ``fmi2DoStep(t, h)``: integrates [t, t + h] with the scenario's integrator
+  (:func:`hpsnet.analysis.timedomain.integrate.advance_state`) -- hpsnet's RODAS4 on the banded fast path,
+  compiled where numba is installed (:mod:`hpsnet.analysis.numerics.rodas_compiled`) as ``hpsnet simulate``
+  picks its kernel, or scipy's Radau for an index-1 DAE -- with
   the inputs and the parameters held at the values set before the step (zero-order hold: a source's
   value is a parameter of the compiled system, constant over a communication step), the scenario's rtol and
   atol.  Then the outputs at t + h.  The integrator restarts at every communication point (the
@@ -168,7 +170,6 @@ class _Simulation:
         self.t = float(start_time)
         self.p_key = None
         self.prob = None
-        self.ode = None
         self.outputs = []
 
     def _problem(self, values):
@@ -176,14 +177,11 @@ class _Simulation:
         key = tuple(sorted(values.items()))
         if key == self.p_key:
             return self.prob
-        from hpsnet.analysis.timedomain import FastODE
-
         z = None if self.prob is None else self.prob.z.copy()
         prob = self.ct.problem(self.ct.param_vector(values))
         if z is not None:
             prob.z = z
         self.prob, self.p_key = prob, key
-        self.ode = FastODE(prob) if (self.sc.method == "Rodas" and prob.fast) else None
         return prob
 
     def start(self, values):
@@ -200,6 +198,8 @@ class _Simulation:
     def step(self, t, h, values):
         import numpy as np
 
+        from hpsnet.analysis.timedomain.integrate import advance_state
+
         prob = self._problem(values)
         if not (h > 0 and math.isfinite(h)):
             if h == 0:
@@ -207,27 +207,7 @@ class _Simulation:
             raise ValueError(f"the communication step must be > 0, got {h!r}")
         if abs(t - self.t) > 1e-9 * max(1.0, abs(t)):
             raise ValueError(f"the step starts at t = {t:.9g} s, the FMU is at t = {self.t:.9g} s")
-        if self.ode is not None:
-            from hpsnet.analysis.numerics.rosenbrock import rodas4
-
-            ode = self.ode
-            shifted = _Shifted(ode, t)
-            steps, fail, t_last, y_last, _ = rodas4(shifted, self.y[ode.perm], h, self.sc.rtol, self.atol[ode.perm],
-                                                    self.sc.max_step)
-            if fail is not None:
-                raise ValueError(f"integration failed at t = {t + fail[0]:.9g} s: {fail[1]}")
-            y = np.asarray(y_last, float)[ode.iperm]
-        else:
-            from scipy.integrate import solve_ivp
-
-            method = self.sc.method if self.sc.method != "Rodas" else "Radau"
-            kw = {"max_step": self.sc.max_step} if math.isfinite(self.sc.max_step) else {}
-            if method != "LSODA":
-                kw["jac"] = prob.jac
-            sol = solve_ivp(prob.rhs, (t, t + h), self.y, method=method, rtol=self.sc.rtol, atol=self.atol, **kw)
-            if sol.status != 0:
-                raise ValueError(f"integration failed: {sol.message}")
-            y = sol.y[:, -1]
+        y = advance_state(prob, self.sc, self.y, t, h, self.atol)    # the kernel as simulate picks it
         if not np.all(np.isfinite(y)):
             raise ValueError("a state became non-finite")
         self.y = y
@@ -241,22 +221,3 @@ class _Simulation:
         z = prob.solve_z(self.t, self.y) if prob.na else np.zeros(0)
         out = prob.outputs(np.array([self.t]), self.y[:, None], np.asarray(z, float).reshape(-1, 1))
         self.outputs = [float(v) for v in out[:, 0]]
-
-
-class _Shifted:
-    """An ``ode`` of :func:`hpsnet.analysis.numerics.rosenbrock.rodas4` whose time starts at ``t0`` (rodas4 integrates from 0)."""
-
-    def __init__(self, ode, t0):
-        self.ode, self.t0, self.n = ode, t0, ode.n
-
-    def f(self, t, y, out=None):
-        return self.ode.f(t + self.t0, y, out)
-
-    def jac(self, t, y):
-        return self.ode.jac(t + self.t0, y)
-
-    def factor(self, fac):
-        return self.ode.factor(fac)
-
-    def solve(self, b):
-        return self.ode.solve(b)

@@ -136,12 +136,17 @@ class SegmentStore:
         """The (2, n) row for the next step's (d2, d3), doubling the arrays when full."""
         k = self.k
         if k == self.T.size:
-            for name in ("T", "H", "Y", "D"):
-                old = getattr(self, name)
-                new = np.empty((old.shape[0] + k,) + old.shape[1:])
-                new[:old.shape[0]] = old
-                setattr(self, name, new)
+            self.grow()
         return self.D[k]
+
+    def grow(self):
+        """Double the capacity (the steps kept)."""
+        k = self.T.size
+        for name in ("T", "H", "Y", "D"):
+            old = getattr(self, name)
+            new = np.empty((old.shape[0] + k,) + old.shape[1:])
+            new[:old.shape[0]] = old
+            setattr(self, name, new)
 
     def push(self, t, h, ynew):
         """Record step k = (t, h, Y[k] -> ynew), after its ``next_d()`` row is filled."""

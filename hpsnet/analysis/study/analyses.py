@@ -263,7 +263,10 @@ class SimulateEvaluator(Evaluator):
         return None                     # deferred: the nominal run is a task
 
     def prepare(self):
-        self.ct.problem(self.p0)        # compiles the generated kernels
+        from hpsnet.analysis.timedomain.integrate import prepare_kernel
+
+        # compiles the generated kernels, and the compiled integrator (numba) where it is used: once per worker
+        prepare_kernel(self.ct.problem(self.p0), self.ct.scenario)
 
     def compute(self, p):
         from hpsnet.analysis import timedomain as td

@@ -28,12 +28,14 @@ reached, the state that blew up (:func:`_culprit`) and the result up to there.
 from __future__ import annotations
 
 import math
+import os
 import time as _time
 from dataclasses import dataclass
 
 import numpy as np
 
 from hpsnet.analysis.numerics.rosenbrock import dense_output, progress_reporter, rodas4
+from hpsnet.core.errors import ModelError
 from .compile import compiled
 from .initial import initial_state, state_scales
 from .problem import FastODE, InnerFailure, Problem
@@ -163,6 +165,67 @@ class _Run:
     t_last: float = 0.0
 
 
+#: the integration kernels: ``python`` (RODAS4 in numpy, :mod:`hpsnet.analysis.numerics.rosenbrock`) and
+#: ``compiled`` (the same RODAS4 with the model's kernels compiled by numba, :mod:`hpsnet.analysis.numerics.rodas_compiled`)
+KERNELS = ("python", "compiled")
+
+
+#: the environment variable that sets the default kernel (``python`` or ``compiled``)
+KERNEL_ENV = "HPSNET_KERNEL"
+
+
+def default_kernel() -> str:
+    """``$HPSNET_KERNEL`` when set, else ``compiled`` where numba is installed, else ``python``."""
+    from hpsnet.analysis.numerics import rodas_compiled
+
+    env = os.environ.get(KERNEL_ENV, "").strip()
+    if env:
+        if env not in KERNELS:
+            raise ModelError(f"{KERNEL_ENV}={env!r} is not a kernel; one of {', '.join(KERNELS)}")
+        return env
+    return "compiled" if rodas_compiled.available() else "python"
+
+
+def choose_kernel(kernel: str | None, prob: Problem | None = None, method: str = "Rodas", rk4_step=None) -> str | None:
+    """The kernel a run uses -- the one place every integrating command (simulate, studies,
+    sweep-scenario, the report, the FMU's slave) picks it.  ``None``: :func:`default_kernel` for RODAS4
+    on the fast path (an explicit ODE with diagonal A).  ``"compiled"`` asked for where it cannot run
+    (numba absent, RK4, a scipy solver) is a one-line :class:`~hpsnet.core.errors.ModelError`; the
+    default falls back to ``python`` there.  Returns None for a run that is not RODAS4 on the fast
+    path (RK4, the scipy solvers: neither kernel applies)."""
+    from hpsnet.analysis.numerics import rodas_compiled
+
+    if kernel is not None and kernel not in KERNELS:
+        raise ModelError(f"unknown kernel {kernel!r}; one of {', '.join(KERNELS)}", where="--kernel")
+    asked = kernel == "compiled"
+    kernel = kernel or default_kernel()
+    rodas = rk4_step is None and method == "Rodas" and (prob is None or prob.fast)
+    if kernel == "compiled" and not rodas_compiled.available():
+        raise ModelError(rodas_compiled.why_unavailable(), where="--kernel compiled" if asked else KERNEL_ENV)
+    if asked and not rodas:
+        what = "RK4" if rk4_step is not None else (method if method != "Rodas" else "an index-1 DAE or a non-diagonal mass matrix (Radau)")
+        raise ModelError(f"the compiled kernel runs RODAS4 on an explicit ODE; this run is {what}: use --kernel python",
+                         file=prob.ct.file if prob is not None else None, where="--kernel compiled")
+    return kernel if rodas else None
+
+
+def rodas_ode(prob: Problem, kernel: str):
+    """The fast path's ``ode`` for RODAS4: :class:`FastODE` (python; new per run) or the compiled
+    one (kept with the problem for its next runs)."""
+    if kernel == "compiled":
+        return prob.compiled_ode()
+    return FastODE(prob)
+
+
+def prepare_kernel(prob: Problem, sc: Scenario) -> str | None:
+    """Compile (or load from numba's cache) the kernel a default run of ``prob`` under ``sc`` would
+    use, ahead of the runs (a study's worker: once per process).  Returns that kernel."""
+    kernel = choose_kernel(None, prob, sc.method)
+    if kernel == "compiled":
+        prob.compiled_ode()
+    return kernel
+
+
 def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: str | None = None, rk4_step: float | None = None,
               keep_states: bool = False, sink=None, kernel: str | None = None) -> Result:
     """Integrate ``prob`` over [0, sc.t_end]; raises :class:`IntegrationError` (with ``partial``) on failure.
@@ -170,30 +233,44 @@ def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: st
     ``sink``: an object with ``push(t, data)`` (e.g. a :class:`~hpsnet.analysis.timedomain.stream.CSVStream`)
     that receives the output rows in order -- with RODAS4 in blocks of :data:`STREAM_BLOCK` rows as
     the integration passes them, with the other methods at the end.  The caller closes it.
+    ``kernel``: ``"python"``, ``"compiled"`` or None (:func:`choose_kernel`).
 
-    The stages: the grid and the initial state; the solver's set-up (timed apart); one of the loops
-    (:func:`_run_rk4`, :func:`_run_rodas`, :func:`_run_scipy`); the statistics; the result (or the
-    error naming the culprit)."""
+    The stages: the grid and the initial state; the solver's set-up (timed apart: LAPACK's import
+    and the band order, or loading the compiled kernel); one of the loops (:func:`_run_rk4`,
+    :func:`_run_rodas`, :func:`_run_scipy`); the statistics; the result (or the error naming the
+    culprit)."""
     check_grid(prob.ct, sc)
     method = method or sc.method
+    kernel = choose_kernel(kernel, prob, method, rk4_step)
     y0 = initial_state(prob, sc) if y0 is None else np.asarray(y0, float)
     scale = state_scales(prob.ct, y0)
     atol_v = np.full(len(y0), sc.atol) if sc.atol is not None else sc.rtol * scale
     out = _Sampler(prob, sc, sink)
     t_setup = _time.perf_counter()
-    ode = FastODE(prob) if rk4_step is None and method == "Rodas" and prob.fast else None
+    ode = rodas_ode(prob, kernel) if kernel is not None else None
     setup_s = _time.perf_counter() - t_setup
     wall0 = _time.perf_counter()
     if rk4_step is not None:
         run = _run_rk4(prob, sc, out, y0, rk4_step)
     elif ode is not None:
-        run = _run_rodas(ode, sc, out, y0, atol_v, progress, wall0)
+        run = _run_rodas(ode, kernel, sc, out, y0, atol_v, progress, wall0)
     else:
         method = "Radau" if method == "Rodas" else method     # an index-1 DAE or a non-diagonal A: scipy
         run = _run_scipy(prob, sc, out, y0, atol_v, method, progress, wall0)
     wall = _time.perf_counter() - wall0 - out.output_s
     stats = _stats(prob, sc, run, "RK4" if rk4_step is not None else method, wall, setup_s, out.output_s, len(y0))
+    if kernel is not None:
+        stats.update(_kernel_stats(ode, kernel))
     return _result(prob, sc, out, run, stats, scale, keep_states)
+
+
+def _kernel_stats(ode, kernel) -> dict:
+    """``kernel`` and, compiled, ``kernel_load_s``: what numba took to compile the loop with the model's
+    kernels or load it from its cache in this process (0 once loaded), and ``kernel_cache``
+    (``"hit"``, ``"compiled"`` or ``"loaded"`` -- already in this process)."""
+    if kernel != "compiled":
+        return {"kernel": kernel}
+    return {"kernel": kernel, "kernel_load_s": ode.load_s, "kernel_cache": ode.cache_state}
 
 
 def _run_rk4(prob, sc, out: _Sampler, y0, h) -> _Run:
@@ -224,11 +301,17 @@ def _run_rk4(prob, sc, out: _Sampler, y0, h) -> _Run:
     return run
 
 
-def _run_rodas(ode: FastODE, sc, out: _Sampler, y0, atol_v, progress, wall0) -> _Run:
-    """hpsnet's RODAS4 on the banded fast path; the output is sampled and emitted as it comes."""
+def _run_rodas(ode, kernel, sc, out: _Sampler, y0, atol_v, progress, wall0) -> _Run:
+    """RODAS4 on the banded fast path (python or compiled); the output is sampled and emitted as it comes."""
     out.Ys[:, 0] = y0                   # sample 0 stays unfilled: the dense output of the first step gives it
-    steps, fail, t_last, y_last, segs = rodas4(ode, y0[ode.perm], sc.t_end, sc.rtol, atol_v[ode.perm], sc.max_step,
-                                               progress=progress, wall0=wall0, on_step=out.streamer(ode.iperm))
+    args = (y0[ode.perm], sc.t_end, sc.rtol, atol_v[ode.perm], sc.max_step)
+    kw = dict(progress=progress, wall0=wall0, on_step=out.streamer(ode.iperm))
+    if kernel == "compiled":
+        (steps, fail, t_last, y_last, segs), (nfev, njev) = ode.run(*args, **kw)
+        out.prob.nfev += nfev
+        out.prob.njev += njev
+    else:
+        steps, fail, t_last, y_last, segs = rodas4(ode, *args, **kw)
     out.finish_segments(segs, t_last, ode.iperm)
     failure = None if fail is None else (fail[0], fail[1], np.asarray(fail[2])[ode.iperm])
     return _Run(steps, failure, t_last)
@@ -325,8 +408,59 @@ def _culprit(prob, t, y, scale) -> str:
 
 
 def simulate(path, scenario: str | None = None, *, t_end: float | None = None, values: dict | None = None,
-             use_cache: bool = True, progress=None, method: str | None = None, rk4_step: float | None = None) -> Result:
+             use_cache: bool = True, progress=None, method: str | None = None, rk4_step: float | None = None,
+             kernel: str | None = None) -> Result:
     """Simulate a model file under a scenario.  ``values``: parameter overrides (by symbol name) on top of the file."""
     ct = compiled(path, scenario, t_end=t_end, use_cache=use_cache)
     prob = ct.problem(ct.param_vector(values))
-    return integrate(prob, ct.scenario, progress=progress, method=method, rk4_step=rk4_step)
+    return integrate(prob, ct.scenario, progress=progress, method=method, rk4_step=rk4_step, kernel=kernel)
+
+
+def advance_state(prob: Problem, sc: Scenario, y, t0: float, h: float, atol, *, kernel: str | None = None):
+    """The state at t0 + h from ``y`` at t0: a fresh RODAS4 run over [t0, t0 + h] on the fast path (the
+    kernel as :func:`choose_kernel` picks it), else scipy's solver of the scenario's method.  Raises
+    ValueError on a failure (the FMU's communication step, :mod:`hpsnet.outputs.fmu_slave`)."""
+    kernel = choose_kernel(kernel, prob, sc.method)
+    if kernel is None:
+        return _advance_scipy(prob, sc, y, t0, h, atol)
+    ode = prob.compiled_ode() if kernel == "compiled" else prob.python_ode()
+    args = (y[ode.perm], h, sc.rtol, atol[ode.perm], sc.max_step)
+    if kernel == "compiled":
+        (steps, fail, t_last, y_last, _), _counts = ode.run(*args, t0=t0)
+    else:
+        steps, fail, t_last, y_last, _ = rodas4(_Shifted(ode, t0), *args)
+    if fail is not None:
+        raise ValueError(f"integration failed at t = {t0 + fail[0]:.9g} s: {fail[1]}")
+    return np.asarray(y_last, float)[ode.iperm]
+
+
+def _advance_scipy(prob, sc, y, t0, h, atol):
+    from scipy.integrate import solve_ivp
+
+    method = sc.method if sc.method != "Rodas" else "Radau"
+    kw = {"max_step": sc.max_step} if math.isfinite(sc.max_step) else {}
+    if method != "LSODA":
+        kw["jac"] = prob.jac
+    sol = solve_ivp(prob.rhs, (t0, t0 + h), y, method=method, rtol=sc.rtol, atol=atol, **kw)
+    if sol.status != 0:
+        raise ValueError(f"integration failed: {sol.message}")
+    return sol.y[:, -1]
+
+
+class _Shifted:
+    """An ``ode`` of :func:`~hpsnet.analysis.numerics.rosenbrock.rodas4` whose time starts at ``t0`` (rodas4 integrates from 0)."""
+
+    def __init__(self, ode, t0):
+        self.ode, self.t0, self.n = ode, t0, ode.n
+
+    def f(self, t, y, out=None):
+        return self.ode.f(t + self.t0, y, out)
+
+    def jac(self, t, y):
+        return self.ode.jac(t + self.t0, y)
+
+    def factor(self, fac):
+        return self.ode.factor(fac)
+
+    def solve(self, b):
+        return self.ode.solve(b)

@@ -72,6 +72,7 @@ class Problem:
         self.njev = 0
         self.nnewton = 0
         self._top_block = False
+        self._ode_python = self._ode_compiled = None
         # fast path (explicit ODE, diagonal A): hoisted plain-float kernels, see _fast_kernels
         self.fast = "td_fk" in ct.sources and not self.na
         if self.fast:
@@ -86,6 +87,18 @@ class Problem:
             self._rrows = pt["f_r"]
             self._ftrows = pt["f_t"]
             self._S = pt["f_S"]
+
+    def python_ode(self) -> "FastODE":
+        """The fast path as :class:`FastODE` (numpy and LAPACK), built once."""
+        if self._ode_python is None:
+            self._ode_python = FastODE(self)
+        return self._ode_python
+
+    def compiled_ode(self):
+        """The fast path as compiled code (:func:`compiled_ode`, numba), built once."""
+        if self._ode_compiled is None:
+            self._ode_compiled = compiled_ode(self)
+        return self._ode_compiled
 
     @property
     def Ainv(self):
@@ -240,26 +253,20 @@ class Problem:
         return out.reshape(nt, -1).T
 
 
-class FastODE:
-    """``f = L·y + r(t, y_S)`` of a :class:`Problem` in a bandwidth-reducing state order.
+class BandLayout:
+    """The fast path's state order and the Jacobian's band in it: the reverse Cuthill-McKee
+    permutation ``perm`` (``iperm`` its inverse) of the Jacobian pattern (fixed at derivation), L and
+    the kernels' rows and states in that order, the half-bandwidths ``kl``/``ku`` and each Jacobian
+    entry's flat position ``pos`` in the column-major LAPACK band array (leading dimension
+    2·kl + ku + 1) -- or, when the band would not pay (``banded`` False), in the dense matrix."""
 
-    The order is the reverse Cuthill-McKee permutation of the Jacobian pattern (fixed at
-    derivation); the integrator works in it throughout, so the LU of ``(1/(hγ))·I − J``
-    is a LAPACK band factorisation (hps_typical: 105 states, half-bandwidths ≈ 10) and no
-    per-solve permutation is needed.  Dense LU when the band would not pay.
-    """
-
-    def __init__(self, prob: "Problem"):
-        from hpsnet.analysis.numerics.lapack import lapack as _lapack
-
-        lapack = _lapack()
+    def __init__(self, prob: "Problem", *, band: bool | None = None):
         n = prob.n
-        self.prob, self.n = prob, n
         rows, cols = prob._jrows, prob._jcols
         perm = prob.ct.fast_order()
         ip = np.empty(n, np.int64)
         ip[perm] = np.arange(n)
-        self.perm, self.iperm = perm, ip
+        self.n, self.perm, self.iperm = n, perm, ip
         self.L = np.ascontiguousarray(prob._L[np.ix_(perm, perm)])
         self.S = ip[prob._S]
         self.rrows = ip[prob._rrows]
@@ -267,17 +274,42 @@ class FastODE:
         pr, pc = ip[rows], ip[cols]
         kl = int(max(0, np.max(pr - pc))) if rows.size else 0
         ku = int(max(0, np.max(pc - pr))) if rows.size else 0
-        self.banded = (2 * kl + ku + 1) * 2 < n
-        self._jc = prob._jc
-        self._fk, self._jk = prob._fk, prob._jk
+        self.banded = (2 * kl + ku + 1) * 2 < n if band is None else band
+        self.kl, self.ku, self.ld = kl, ku, 2 * kl + ku + 1
         if self.banded:
-            ld = 2 * kl + ku + 1
-            self.kl, self.ku, self.ld = kl, ku, ld
-            self.pos = (kl + ku + pr - pc) + pc * ld          # flat index in the column-major (ld, n) band array
-            self._diag = slice(kl + ku, None, ld)               # the diagonal's flat positions
-            self._trf, self._trs = lapack.dgbtrf, lapack.dgbtrs
+            self.pos = (kl + ku + pr - pc) + pc * self.ld      # flat index in the column-major (ld, n) band array
         else:
             self.pos = pc * n + pr                              # column-major dense
+        self.nc = prob._jc.size                                 # the first nc entries are the constant ones
+
+
+class FastODE:
+    """``f = L·y + r(t, y_S)`` of a :class:`Problem` in a bandwidth-reducing state order.
+
+    The order is the reverse Cuthill-McKee permutation of the Jacobian pattern (fixed at
+    derivation, :class:`BandLayout`); the integrator works in it throughout, so the LU of
+    ``(1/(hγ))·I − J`` is a LAPACK band factorisation (hps_typical: 105 states, half-bandwidths ≈ 10)
+    and no per-solve permutation is needed.  Dense LU when the band would not pay.
+    """
+
+    def __init__(self, prob: "Problem"):
+        from hpsnet.analysis.numerics.lapack import lapack as _lapack
+
+        lapack = _lapack()
+        lay = BandLayout(prob)
+        n = lay.n
+        self.prob, self.n = prob, n
+        self.perm, self.iperm = lay.perm, lay.iperm
+        self.L, self.S, self.rrows, self.ftrows = lay.L, lay.S, lay.rrows, lay.ftrows
+        self.banded = lay.banded
+        self._jc = prob._jc
+        self._fk, self._jk = prob._fk, prob._jk
+        self.pos = lay.pos
+        if self.banded:
+            self.kl, self.ku, self.ld = lay.kl, lay.ku, lay.ld
+            self._diag = slice(lay.kl + lay.ku, None, lay.ld)   # the diagonal's flat positions
+            self._trf, self._trs = lapack.dgbtrf, lapack.dgbtrs
+        else:
             self._diag = slice(None, None, n + 1)
             self._trf, self._trs = lapack.dgetrf, lapack.dgetrs
         nc = self._jc.size
@@ -333,6 +365,20 @@ class FastODE:
         if x is not b:            # LAPACK wrote a copy (not expected for a contiguous float vector)
             b[...] = x
         return b
+
+
+def compiled_ode(prob: "Problem"):
+    """The fast path of ``prob`` as compiled code (:class:`hpsnet.analysis.numerics.rodas_compiled.CompiledRodas`,
+    numba): its generated kernels with the integrator, in the state order of :class:`BandLayout`
+    (always band storage there), kept with the compiled system for its parameter vector's next runs."""
+    from hpsnet.analysis.numerics.rodas_compiled import CompiledRodas
+
+    lay = BandLayout(prob, band=True)
+    src = prob.ct.sources
+    ode = CompiledRodas((src["td_fk"], src["td_jk"], prob._fk, prob._jk), lay.L, lay.S, lay.rrows, lay.ftrows,
+                        prob._jc, lay.pos[:lay.nc], lay.pos[lay.nc:], lay.kl, lay.ku)
+    ode.perm, ode.iperm = lay.perm, lay.iperm
+    return ode
 
 
 class InnerFailure(Exception):
