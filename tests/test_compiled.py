@@ -1,7 +1,7 @@
 """The compiled kernel (issue 22: ``simulate --kernel compiled``, numba) against the python one and
 against independent references.
 
-* the lookup-table evaluators compiled for the kernels (hpsnet.analysis.numerics.rodas_nb) against
+* the lookup-table evaluators compiled for the kernels (hpsnet.analysis.numerics.tables_nb) against
   hpsnet.core.tables.Table (itself checked against scipy in tests/test_tables.py): every 1-D
   interpolation and extrapolation and derivative order, the 2-D patches, the reciprocal integral and
   its inverse -- equal to the last bit (the same operations in the same order);
@@ -48,22 +48,10 @@ def compiled_default(monkeypatch):
     monkeypatch.delenv("HPSNET_KERNEL", raising=False)
 
 
-def friction_chain(n: int = 4) -> str:
-    """n rotors in a row on springs, each with smoothed Coulomb friction to ground, the first driven by a
-    sinusoidal torque that breaks them loose and lets them stick again: 2n states, tanh in every row."""
-    parts = ['[model]\nname = "friction_chain"\n[components.g]\ntype = "rotational.Fixed"\n'
-             '[components.drive]\ntype = "rotational.TorqueSource"\ntau = "3*sin(8*t)"\n']
-    for i in range(1, n + 1):
-        parts.append(f'[components.j{i}]\ntype = "rotational.Inertia"\nJ = "{0.01 * (1 + 0.2 * i)} kg*m^2"\n'
-                     f'[components.f{i}]\ntype = "rotational.Friction"\nT0 = "{0.4 + 0.1 * i} N*m"\nbeta = "200 s/rad"\n')
-        if i < n:
-            parts.append(f'[components.k{i}]\ntype = "rotational.Spring"\nk = "{40.0 + 5 * i} N*m/rad"\n'
-                         f'd = "0.01 N*m*s/rad"\n')
-        node = [f"j{i}.flange", f"f{i}.a"] + ([f"k{i - 1}.b"] if i > 1 else ["drive.flange"]) + ([f"k{i}.a"] if i < n else [])
-        parts.append(f'[[connections]]\nports = {json.dumps(node)}\n')
-    parts.append(f'[[connections]]\nports = {json.dumps(["g.flange"] + [f"f{i}.b" for i in range(1, n + 1)])}\n')
-    parts.append('[scenarios.run]\nt_end = 2.0\nrtol = 1e-6\nsample_rate = 2000\n')
-    return "".join(parts)
+def friction_chain(models_dir) -> str:
+    """models/friction_chain.toml: four rotors on springs with tanh friction to ground and a sinusoidal
+    drive -- they stick and slip."""
+    return str(models_dir / "friction_chain.toml")
 
 
 # =========================================================================== tables
@@ -78,7 +66,7 @@ def _tables_1d():
 
 @needs_numba
 def test_table_evaluators_equal_the_tables_to_the_last_bit():
-    from hpsnet.analysis.numerics import rodas_nb
+    from hpsnet.analysis.numerics import tables_nb as rodas_nb
     from hpsnet.core.tables import Table
 
     ones = _tables_1d()
@@ -241,13 +229,13 @@ def test_smooth_problem_same_steps_same_numbers(write_model):
 
 
 @needs_numba
-def test_one_step_and_the_controller_are_the_python_ones(write_model):
+def test_one_step_and_the_controller_are_the_python_ones(write_model, models_dir):
     """From states along a stick-slip run: one RODAS4 attempt (all six stages, y_new, the error norm) on
     both kernels to round-off, and the step-size controller bit for bit on a sequence of errors."""
     from hpsnet.analysis.numerics import rodas_nb as nb
     from hpsnet.analysis.numerics.rosenbrock import _error, _stages, _StepControl, _Work
 
-    ct = td.compiled(str(write_model(friction_chain(), "chain.toml")), "run")
+    ct = td.compiled(friction_chain(models_dir), "run")
     prob = ct.problem()
     y0 = td.initial_state(prob, ct.scenario)
     atol = ct.scenario.rtol * td.state_scales(ct, y0)
@@ -285,14 +273,14 @@ def test_one_step_and_the_controller_are_the_python_ones(write_model):
 
 
 @needs_numba
-def test_stick_slip_runs_agree_to_the_tolerance_and_with_radau(write_model):
+def test_stick_slip_runs_agree_to_the_tolerance_and_with_radau(write_model, models_dir):
     """Stick-slip friction: here the step sequence itself depends on round-off (the python run from a
     start perturbed by 1e-15 takes a few steps more or fewer), so the kernels are compared where that
     is a result -- the step counts within 1 %, the signals within the integration's tolerance of each
     other, and both against scipy's Radau at rtol 1e-10 (an independent solver)."""
     from scipy.integrate import solve_ivp
 
-    ct = td.compiled(str(write_model(friction_chain(), "chain.toml")), "run")
+    ct = td.compiled(friction_chain(models_dir), "run")
     py, cp = _pair(ct)
     assert py.stats["kernel"] == "python" and cp.stats["kernel"] == "compiled"
     assert py.stats["steps"] > 1000                          # the frictions stick and slip: a real run
@@ -329,17 +317,18 @@ def test_speed_sensitive_2d_table_inside_the_compiled_kernels(models_dir):
 # =========================================================================== choosing the kernel
 @needs_numba
 def test_cli_kernel_option(write_model, run_cli, compiled_default):
-    path = write_model(friction_chain(2), "chain.toml")
-    a = run_cli.json("simulate", path, "--scenario", "run", "--kernel", "python", "--json", "--quiet")
-    b = run_cli.json("simulate", path, "--scenario", "run", "--json", "--quiet")        # default: compiled
+    path = write_model(spring_chain(), "springs.toml")
+    a = run_cli.json("simulate", path, "--scenario", "pull", "--kernel", "python", "--json", "--quiet")
+    b = run_cli.json("simulate", path, "--scenario", "pull", "--json", "--quiet")        # default: compiled
     assert a["stats"]["kernel"] == "python" and b["stats"]["kernel"] == "compiled"
     assert b["stats"]["kernel_cache"] in ("compiled", "hit", "loaded") and b["stats"]["kernel_load_s"] >= 0
-    assert a["stats"]["steps"] == b["stats"]["steps"]
+    assert a["stats"]["steps"] == b["stats"]["steps"]           # a smooth problem (see above)
+    scale = max(abs(v) for v in a["final"].values())
     for k, v in a["final"].items():
-        assert b["final"][k] == pytest.approx(v, rel=1e-8, abs=1e-12), k
-    code, out, err = run_cli("simulate", path, "--scenario", "run", "--quiet")
+        assert b["final"][k] == pytest.approx(v, rel=1e-8, abs=1e-10 * scale), k
+    code, out, err = run_cli("simulate", path, "--scenario", "pull", "--quiet")
     assert code == 0 and "compiled kernel" in out
-    err = run_cli.error("simulate", path, "--scenario", "run", "--kernel", "compiled", "--method", "Radau")
+    err = run_cli.error("simulate", path, "--scenario", "pull", "--kernel", "compiled", "--method", "Radau")
     assert "compiled kernel runs RODAS4" in err and len(err.strip().splitlines()) == 1
 
 
@@ -355,8 +344,8 @@ def test_env_chooses_the_default_and_a_bad_value_is_one_line(monkeypatch):
 _NO_NUMBA = "import sys; sys.modules['numba'] = None; from hpsnet.cli.app import main; sys.exit(main(sys.argv[1:]))"
 
 
-def test_without_numba_the_python_kernel_runs_and_compiled_is_one_line(write_model, tmp_path):
-    path = write_model(friction_chain(2), "chain.toml")
+def test_without_numba_the_python_kernel_runs_and_compiled_is_one_line(write_model, tmp_path, models_dir):
+    path = friction_chain(models_dir)
     env = {k: v for k, v in os.environ.items() if k != "HPSNET_KERNEL"}
     cmd = [sys.executable, "-c", _NO_NUMBA, "simulate", str(path), "--scenario", "run", "--t-end", "0.2", "--quiet"]
     done = subprocess.run(cmd + ["--json"], capture_output=True, text=True, env=env)
@@ -378,7 +367,7 @@ def test_everything_that_integrates_picks_the_same_kernel(write_model, compiled_
     from hpsnet.analysis.study.analyses import SimulateEvaluator  # noqa: F401  (the study's evaluator is importable)
     from hpsnet.analysis.timedomain.integrate import advance_state, prepare_kernel
 
-    ct = td.compiled(str(write_model(friction_chain(2), "chain.toml")), "run", t_end=0.5)
+    ct = td.compiled(str(write_model(spring_chain(), "springs.toml")), "pull", t_end=0.5)
     prob = ct.problem()
     assert prepare_kernel(prob, ct.scenario) == "compiled"          # what a study's worker runs once
     y0 = td.initial_state(prob, ct.scenario)
@@ -397,3 +386,21 @@ def test_everything_that_integrates_picks_the_same_kernel(write_model, compiled_
 
     row = sweep_one((ct, ct.params[0], float(ct.values[0]), ct.columns[0], (0.1, 0.5), None, None))
     assert row.get("error") is None
+
+
+def test_a_kernel_that_cannot_be_built_falls_back_unless_asked_for(write_model, compiled_default, monkeypatch):
+    """numba failing (to import, or to compile what a component generated): the default runs on the python
+    kernel and says why; --kernel compiled is a one-line error."""
+    from hpsnet.analysis.timedomain import problem
+
+    def broken(prob):
+        raise RuntimeError("no such function in nopython mode\nmore detail")
+
+    monkeypatch.setattr(problem, "compiled_ode", broken)
+    monkeypatch.setattr(rodas_compiled, "available", lambda: True)
+    ct = td.compiled(str(write_model(spring_chain(2), "springs.toml")), "pull", t_end=0.05)
+    res = td.integrate(ct.problem(), ct.scenario)
+    assert res.stats["kernel"] == "python" and "RuntimeError: no such function" in res.stats["kernel_note"]
+    with pytest.raises(ModelError, match="could not be built") as err:
+        td.integrate(ct.problem(), ct.scenario, kernel="compiled")
+    assert "\n" not in str(err.value)

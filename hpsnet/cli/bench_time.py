@@ -31,14 +31,18 @@ On the benchmark model's scenario ``rate_3`` (steering wheel at 3 rad/s, pump ri
 """
 from __future__ import annotations
 
+import math
 import time
 import timeit
+from pathlib import Path
 
 import numpy as np
 
 SCENARIO = "rate_3"
 RK4_STEP = 1e-5
 RK4_SPAN = 0.2
+#: the layouts whose integration time the kernels are compared on (beside the bench's model), by scenario
+KERNEL_MODELS = (("hps_kinematic.toml", "rate_3"), ("friction_chain.toml", "run"))
 
 
 def _best(fn, repeat: int, number: int) -> float:
@@ -136,12 +140,14 @@ def bench(res: dict, model, repeat: int, say) -> None:
     stiff = td.integrate(ct.problem(), sc)
     stiff_s = time.perf_counter() - t0
     res["simulate"] = _bench_rk4(ct, sc, prob, y0, stiff, stiff_s, say)
+    res["simulate"].update(_bench_kernels(model, repeat, say))
     say("time domain: end to end (fresh `hpsnet simulate` processes)")
     e2e = res["end_to_end"] = end_to_end(model, min(repeat, 3), say)
     rows = res.setdefault("_rows", [])
     if rhs_row:
         rows.append(rhs_row)
     rows.extend(_rows(sc, stiff, res["simulate"], e2e))
+    rows.extend(_kernel_rows(res["simulate"]))
 
 
 def _bench_rhs(ct, prob, y, t, repeat):
@@ -229,3 +235,96 @@ def _rows(sc, stiff, sim: dict, e2e: dict) -> list:
         ["time domain: the same, what is not integration (CSV); a bare `python -c 'import numpy'`",
          f"{e2e['overhead_csv_s']:.2f} s; {e2e['floor_s']:.2f} s", ""],
     ]
+
+
+# =========================================================================== python vs compiled kernel
+def kernel_speedup(path, scenario, repeat: int) -> dict:
+    """The integration time (``stats.wall_s``) of ``scenario`` on the python and the compiled kernel,
+    runs interleaved (python, compiled, python, ...; best of ``repeat`` each, the compiled kernel
+    compiled or loaded before): ``speedup`` python over compiled; their steps and how far apart the
+    results are (``final_max_rel``: the final values, relative; ``max_dev``: the largest deviation
+    over the run, relative to each signal's range)."""
+    from hpsnet.analysis import timedomain as td
+
+    ct = td.compiled(path, scenario)
+    sc = ct.scenario
+    t0 = time.perf_counter()
+    ode = ct.problem().compiled_ode()
+    load_s = time.perf_counter() - t0
+    best: dict = {}
+    last: dict = {}
+    for _ in range(max(1, repeat)):
+        for k in ("python", "compiled"):
+            r = td.integrate(ct.problem(), sc, kernel=k)
+            best[k] = min(best.get(k, math.inf), r.stats["wall_s"])
+            last[k] = r
+    a, b = last["python"], last["compiled"]
+    rng = np.ptp(a.data, axis=1)
+    ok = rng > 0
+    fin = np.abs(b.data[:, -1] - a.data[:, -1]) / np.maximum(np.abs(a.data[:, -1]), 1e-300)
+    return {"model": Path(str(path)).name, "scenario": scenario, "python_s": best["python"], "compiled_s": best["compiled"],
+            "speedup": best["python"] / best["compiled"], "steps_python": int(a.stats["steps"]),
+            "steps_compiled": int(b.stats["steps"]), "final_max_rel": float(np.max(fin[np.abs(a.data[:, -1]) > 0])),
+            "max_dev": float(np.max(np.abs(b.data - a.data)[ok] / rng[ok, None])), "load_s": load_s,
+            "kernel_cache": ode.cache_state}
+
+
+def _bench_kernels(model, repeat, say) -> dict:
+    """``compiled_speedup`` (the bench model's rate_3: python over compiled integration time, same run)
+    and ``kernels``: the same on hps_kinematic's rate_3 and the friction chain; ``compile``: a fresh
+    process with an empty numba cache (the loop and the kernels compiled) and one after it (loaded)."""
+    from hpsnet.analysis.numerics import rodas_compiled
+
+    if not rodas_compiled.available():
+        say("time domain: compiled kernel skipped (numba is not installed)")
+        return {"compiled_speedup": None}
+    out = {"kernels": []}
+    root = Path(__file__).resolve().parents[2] / "models"
+    for path, scen in [(model, SCENARIO)] + [(root / m, s) for m, s in KERNEL_MODELS if (root / m).exists()
+                                               and (root / m).resolve() != Path(model).resolve()]:
+        say(f"time domain: python vs compiled kernel, {Path(path).name} {scen}, interleaved")
+        out["kernels"].append(kernel_speedup(path, scen, repeat))
+    out["compiled_speedup"] = out["kernels"][0]["speedup"]
+    say("time domain: the compiled kernel in a fresh process, cold numba cache then warm")
+    out["compile"] = compile_cost(model)
+    return out
+
+
+def compile_cost(model) -> dict:
+    """``cold_s``: what a fresh ``hpsnet simulate --kernel compiled`` (derivation cached) spends on the
+    compiled kernel with an empty numba cache (``NUMBA_CACHE_DIR`` a new directory: the loop and the
+    model's kernels compiled); ``warm_s``: the same process again (machine code loaded from the cache);
+    ``numba_import_s``: a process that imports numba and stops, less one that imports numpy."""
+    import json
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    cmd = [sys.executable, "-m", "hpsnet", "simulate", str(model), "--scenario", SCENARIO, "--t-end", "0.01",
+           "--kernel", "compiled", "--json", "--quiet"]
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, NUMBA_CACHE_DIR=tmp)
+        env.pop("HPSNET_KERNEL", None)
+        got = [json.loads(subprocess.run(cmd, capture_output=True, text=True, check=True, env=env).stdout)["stats"]
+               for _ in range(2)]
+
+        def wall(code):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", code], check=True, env=env)
+            return time.perf_counter() - t0
+        imp = min(wall("import numba") for _ in range(2)) - min(wall("import numpy") for _ in range(2))
+    return {"cold_s": got[0]["kernel_load_s"], "cold_cache": got[0]["kernel_cache"], "warm_s": got[1]["kernel_load_s"],
+            "warm_cache": got[1]["kernel_cache"], "numba_import_s": imp}
+
+
+def _kernel_rows(sim: dict) -> list:
+    if sim.get("compiled_speedup") is None:
+        return [["time domain: compiled kernel", "numba not installed", ""]]
+    rows = [[f"time domain: {k['model']} {k['scenario']}, integration python / compiled (interleaved)",
+             f"{k['python_s']:.3f} / {k['compiled_s']:.3f} s = {k['speedup']:.1f}x; steps {k['steps_python']} / "
+             f"{k['steps_compiled']}, finals {k['final_max_rel']:.1e}", "≥ 3x"] for k in sim["kernels"]]
+    c = sim["compile"]
+    rows.append(["time domain: compiled kernel in a fresh process: cold numba cache / warm; numba's import",
+                 f"{c['cold_s']:.1f} s / {c['warm_s']:.2f} s; {c['numba_import_s']:.2f} s", ""])
+    return rows

@@ -209,12 +209,22 @@ def choose_kernel(kernel: str | None, prob: Problem | None = None, method: str =
     return kernel if rodas else None
 
 
-def rodas_ode(prob: Problem, kernel: str):
-    """The fast path's ``ode`` for RODAS4: :class:`FastODE` (python; new per run) or the compiled
-    one (kept with the problem for its next runs)."""
-    if kernel == "compiled":
-        return prob.compiled_ode()
-    return FastODE(prob)
+def rodas_ode(prob: Problem, kernel: str, *, asked: bool = False):
+    """(the fast path's ``ode`` for RODAS4, the kernel it runs, a note): :class:`FastODE` (python; new
+    per run) or the compiled one (kept with the problem for its next runs).  When the compiled
+    kernel cannot be built -- numba fails to import or to compile what a component generated -- a
+    run that did not ask for it (``asked``) falls back to the python kernel and says why in the
+    note; one that asked gets a one-line :class:`~hpsnet.core.errors.ModelError`."""
+    if kernel != "compiled":
+        return FastODE(prob), kernel, None
+    try:
+        return prob.compiled_ode(), kernel, None
+    except Exception as exc:  # noqa: BLE001 - numba's import or compile errors: the python kernel still runs
+        why = f"{type(exc).__name__}: {str(exc).strip().splitlines()[0] if str(exc).strip() else ''}"
+        if asked:
+            raise ModelError(f"the compiled kernel could not be built ({why})", file=prob.ct.file,
+                             where="--kernel compiled") from None
+        return FastODE(prob), "python", f"compiled kernel unavailable, python used ({why})"
 
 
 def prepare_kernel(prob: Problem, sc: Scenario) -> str | None:
@@ -222,7 +232,7 @@ def prepare_kernel(prob: Problem, sc: Scenario) -> str | None:
     use, ahead of the runs (a study's worker: once per process).  Returns that kernel."""
     kernel = choose_kernel(None, prob, sc.method)
     if kernel == "compiled":
-        prob.compiled_ode()
+        kernel = rodas_ode(prob, kernel)[1]
     return kernel
 
 
@@ -241,13 +251,14 @@ def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: st
     culprit)."""
     check_grid(prob.ct, sc)
     method = method or sc.method
+    asked = kernel == "compiled"
     kernel = choose_kernel(kernel, prob, method, rk4_step)
     y0 = initial_state(prob, sc) if y0 is None else np.asarray(y0, float)
     scale = state_scales(prob.ct, y0)
     atol_v = np.full(len(y0), sc.atol) if sc.atol is not None else sc.rtol * scale
     out = _Sampler(prob, sc, sink)
     t_setup = _time.perf_counter()
-    ode = rodas_ode(prob, kernel) if kernel is not None else None
+    ode, kernel, note = rodas_ode(prob, kernel, asked=asked) if kernel is not None else (None, None, None)
     setup_s = _time.perf_counter() - t_setup
     wall0 = _time.perf_counter()
     if rk4_step is not None:
@@ -260,16 +271,17 @@ def integrate(prob: Problem, sc: Scenario, *, y0=None, progress=None, method: st
     wall = _time.perf_counter() - wall0 - out.output_s
     stats = _stats(prob, sc, run, "RK4" if rk4_step is not None else method, wall, setup_s, out.output_s, len(y0))
     if kernel is not None:
-        stats.update(_kernel_stats(ode, kernel))
+        stats.update(_kernel_stats(ode, kernel, note))
     return _result(prob, sc, out, run, stats, scale, keep_states)
 
 
-def _kernel_stats(ode, kernel) -> dict:
+def _kernel_stats(ode, kernel, note=None) -> dict:
     """``kernel`` and, compiled, ``kernel_load_s``: what numba took to compile the loop with the model's
     kernels or load it from its cache in this process (0 once loaded), and ``kernel_cache``
-    (``"hit"``, ``"compiled"`` or ``"loaded"`` -- already in this process)."""
+    (``"hit"``, ``"compiled"`` or ``"loaded"`` -- already in this process); ``kernel_note`` after a
+    fallback to the python kernel."""
     if kernel != "compiled":
-        return {"kernel": kernel}
+        return {"kernel": kernel, **({"kernel_note": note} if note else {})}
     return {"kernel": kernel, "kernel_load_s": ode.load_s, "kernel_cache": ode.cache_state}
 
 
@@ -420,9 +432,12 @@ def advance_state(prob: Problem, sc: Scenario, y, t0: float, h: float, atol, *, 
     """The state at t0 + h from ``y`` at t0: a fresh RODAS4 run over [t0, t0 + h] on the fast path (the
     kernel as :func:`choose_kernel` picks it), else scipy's solver of the scenario's method.  Raises
     ValueError on a failure (the FMU's communication step, :mod:`hpsnet.outputs.fmu_slave`)."""
+    asked = kernel == "compiled"
     kernel = choose_kernel(kernel, prob, sc.method)
     if kernel is None:
         return _advance_scipy(prob, sc, y, t0, h, atol)
+    if kernel == "compiled":
+        kernel = rodas_ode(prob, kernel, asked=asked)[1]       # the python kernel if it cannot be built
     ode = prob.compiled_ode() if kernel == "compiled" else prob.python_ode()
     args = (y[ode.perm], h, sc.rtol, atol[ode.perm], sc.max_step)
     if kernel == "compiled":

@@ -95,9 +95,16 @@ class Problem:
         return self._ode_python
 
     def compiled_ode(self):
-        """The fast path as compiled code (:func:`compiled_ode`, numba), built once."""
+        """The fast path as compiled code (:func:`compiled_ode`, numba), built once (a failure too: it
+        is raised again, not retried)."""
         if self._ode_compiled is None:
-            self._ode_compiled = compiled_ode(self)
+            try:
+                self._ode_compiled = compiled_ode(self)
+            except Exception as exc:
+                self._ode_compiled = exc
+                raise
+        if isinstance(self._ode_compiled, Exception):
+            raise self._ode_compiled
         return self._ode_compiled
 
     @property
