@@ -24,6 +24,14 @@ On the benchmark model's scenario ``rate_3`` (steering wheel at 3 rad/s, pump ri
   ``ratio_csv`` / ``ratio_npz`` = end to end / integration, ``overhead_*_s`` their difference,
   ``floor_s`` a process that imports numpy and stops (:func:`end_to_end`).
 
+* ``simulate.compiled_speedup``: the integration time (``stats.wall_s``) of ``rate_3`` on the python
+  kernel over the compiled one (numba), runs interleaved in one process, best of ``repeat`` each;
+  ``simulate.kernels``: the same for the bench's model, hps_kinematic ``rate_3`` and
+  ``models/friction_chain.toml`` (with both kernels' steps, ``final_max_rel`` and ``max_dev``, the
+  largest deviation relative to each signal's range); ``simulate.compile``: what a fresh
+  ``simulate --kernel compiled`` spends on the kernel with an empty numba cache (``cold_s``) and again
+  (``warm_s``), and numba's import (:func:`kernel_speedup`, :func:`compile_cost`).
+
   RK4 at the thesis's 1e-5 s is UNSTABLE on this model: the valve-node pressures decay
   at ~6e5 1/s and RK4's real stability interval is |h·λ| ≤ 2.785.  So ``rk4_s`` and
   ``max_dev_rel`` use the largest stable step 2.5/ρ(J) (ρ the spectral radius of the

@@ -17,9 +17,10 @@ The parts, in the order a simulation uses them:
   Rosenbrock integrator (:class:`~hpsnet.analysis.timedomain.problem.FastODE`);
 * :mod:`~hpsnet.analysis.timedomain.initial` -- the initial state (steady hydraulics) and the
   per-state scales of the default tolerances;
-* :mod:`~hpsnet.analysis.timedomain.integrate` -- RODAS4 (:mod:`hpsnet.analysis.numerics.rosenbrock`), the scipy
-  solvers or RK4 over the scenario, sampled on a uniform grid (:func:`integrate`,
-  :func:`simulate`);
+* :mod:`~hpsnet.analysis.timedomain.integrate` -- RODAS4 (:mod:`hpsnet.analysis.numerics.rosenbrock`, or
+  compiled with the model's kernels by numba: :mod:`hpsnet.analysis.numerics.rodas_compiled`, the
+  kernel chosen by :func:`~hpsnet.analysis.timedomain.integrate.choose_kernel`), the scipy solvers or
+  RK4 over the scenario, sampled on a uniform grid (:func:`integrate`, :func:`simulate`);
 * :mod:`~hpsnet.analysis.timedomain.result` -- the sampled :class:`Result`, its files and
   :class:`IntegrationError`;
 * :mod:`~hpsnet.analysis.timedomain.sweep` -- a scenario rerun over values of a parameter, the

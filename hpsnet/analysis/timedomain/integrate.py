@@ -17,6 +17,11 @@ phase accuracy of the model's own lightly damped oscillations, not the kHz pipe 
 mode rang at ±3 rad/s for the whole run (99 % of the error estimate; 12.8k steps, ≈ 5 s);
 with the scenarios' 0.1 s speed ramp it is not excited: 4.1k steps, ≈ 1.3 s at the
 default rtol 1e-5 (≈ 300 µs per step).
+Two kernels run RODAS4 on the fast path (:func:`choose_kernel`, the one place that picks): ``python``
+above, and ``compiled`` -- the same algorithm step for step with the model's kernels and the step
+loop in numba-compiled code (:mod:`hpsnet.analysis.numerics.rodas_compiled`; the default where numba
+is installed, ``HPSNET_KERNEL`` sets it), no Python per step: hps_typical ``rate_3`` 6.4× less
+integration time, the same 4058 steps (``hpsnet bench``: ``simulate.compiled_speedup``).
 The scipy solvers stay selectable (``method``): ``Radau`` with the sparse analytic
 Jacobian (the former default: ≈ 49 s for the same run), ``BDF``, ``LSODA``; and a
 fixed-step classical RK4 (``rk4_step``, for reference and the benchmark).
