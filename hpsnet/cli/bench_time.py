@@ -24,6 +24,14 @@ On the benchmark model's scenario ``rate_3`` (steering wheel at 3 rad/s, pump ri
   ``ratio_csv`` / ``ratio_npz`` = end to end / integration, ``overhead_*_s`` their difference,
   ``floor_s`` a process that imports numpy and stops (:func:`end_to_end`).
 
+* ``simulate.compiled_speedup``: the integration time (``stats.wall_s``) of ``rate_3`` on the python
+  kernel over the compiled one (numba), runs interleaved in one process, best of ``repeat`` each;
+  ``simulate.kernels``: the same for the bench's model, hps_kinematic ``rate_3`` and
+  ``models/friction_chain.toml`` (with both kernels' steps, ``final_max_rel`` and ``max_dev``, the
+  largest deviation relative to each signal's range); ``simulate.compile``: what a fresh
+  ``simulate --kernel compiled`` spends on the kernel with an empty numba cache (``cold_s``) and again
+  (``warm_s``), and numba's import (:func:`kernel_speedup`, :func:`compile_cost`).
+
   RK4 at the thesis's 1e-5 s is UNSTABLE on this model: the valve-node pressures decay
   at ~6e5 1/s and RK4's real stability interval is |h·λ| ≤ 2.785.  So ``rk4_s`` and
   ``max_dev_rel`` use the largest stable step 2.5/ρ(J) (ρ the spectral radius of the
@@ -31,14 +39,18 @@ On the benchmark model's scenario ``rate_3`` (steering wheel at 3 rad/s, pump ri
 """
 from __future__ import annotations
 
+import math
 import time
 import timeit
+from pathlib import Path
 
 import numpy as np
 
 SCENARIO = "rate_3"
 RK4_STEP = 1e-5
 RK4_SPAN = 0.2
+#: the layouts whose integration time the kernels are compared on (beside the bench's model), by scenario
+KERNEL_MODELS = (("hps_kinematic.toml", "rate_3"), ("friction_chain.toml", "run"))
 
 
 def _best(fn, repeat: int, number: int) -> float:
@@ -114,8 +126,9 @@ def end_to_end(model, repeat: int, say) -> dict:
 
 
 def bench(res: dict, model, repeat: int, say) -> None:
+    """The time-domain block of ``hpsnet bench``: the right-hand side, the stiff run against RK4, and
+    warm ``simulate`` processes end to end (the module docstring says what each key measures)."""
     from hpsnet.analysis import timedomain as td
-    from hpsnet.core.plugins import baseline, benchmarks
     from hpsnet.analysis.timedomain.initial import state_scales
 
     say(f"time domain: compiling {SCENARIO}")
@@ -129,32 +142,48 @@ def bench(res: dict, model, repeat: int, say) -> None:
     y0 = td.initial_state(prob, sc)
     rng = np.random.default_rng(0)
     y = y0 + 0.1 * state_scales(ct, y0) * rng.standard_normal(y0.size)
-    t = 0.123
+    res["rhs"], rhs_row = _bench_rhs(ct, prob, y, 0.123, repeat)
+    say(f"time domain: {SCENARIO} over {sc.t_end:g} s, {sc.method} (stiff, analytic Jacobian)")
+    t0 = time.perf_counter()
+    stiff = td.integrate(ct.problem(), sc)
+    stiff_s = time.perf_counter() - t0
+    res["simulate"] = _bench_rk4(ct, sc, prob, y0, stiff, stiff_s, say)
+    res["simulate"].update(_bench_kernels(model, repeat, say))
+    say("time domain: end to end (fresh `hpsnet simulate` processes)")
+    e2e = res["end_to_end"] = end_to_end(model, min(repeat, 3), say)
+    rows = res.setdefault("_rows", [])
+    if rhs_row:
+        rows.append(rhs_row)
+    rows.extend(_rows(sc, stiff, res["simulate"], e2e))
+    rows.extend(_kernel_rows(res["simulate"]))
 
-    # ---- right-hand side: generated vs hand-written
-    rhs_row = None
+
+def _bench_rhs(ct, prob, y, t, repeat):
+    """µs per f(t, y): the generated code vs a plugin's hand-written right-hand side when one fits the
+    model (same state, same parameters); and the table row (None without a hand-written one)."""
+    from hpsnet.core.plugins import baseline
+
     hand = baseline("rhs", ct.params, ct.states, prob.p)      # a plugin's hand-written f(t, y), if one fits
     n_calls = 3000
     g_us = _best(lambda: prob.rhs(t, y), repeat, n_calls) * 1e6
     rhs = {"generated_us": g_us, "hand_us": None}
-    if hand is not None:
-        fg, fh = prob.rhs(t, y), hand(t, y)
-        rhs["max_rel_diff"] = float(np.max(np.abs(fg - fh) / np.maximum(np.abs(fh), 1e-300 + np.max(np.abs(fh)) * 1e-12)))
-        h_us = _best(lambda: hand(t, y), repeat, n_calls) * 1e6
-        rhs["hand_us"] = h_us
-        rhs["ratio_generated_over_hand"] = g_us / h_us
-        rhs_row = ["time domain: f(t, y) generated / hand-written", f"{g_us:.1f} / {h_us:.1f} µs = {g_us / h_us:.2f}", "≤ 1"]
-    res["rhs"] = rhs
+    if hand is None:
+        return rhs, None
+    fg, fh = prob.rhs(t, y), hand(t, y)
+    rhs["max_rel_diff"] = float(np.max(np.abs(fg - fh) / np.maximum(np.abs(fh), 1e-300 + np.max(np.abs(fh)) * 1e-12)))
+    h_us = _best(lambda: hand(t, y), repeat, n_calls) * 1e6
+    rhs["hand_us"] = h_us
+    rhs["ratio_generated_over_hand"] = g_us / h_us
+    return rhs, ["time domain: f(t, y) generated / hand-written", f"{g_us:.1f} / {h_us:.1f} µs = {g_us / h_us:.2f}", "≤ 1"]
 
-    # ---- 2 s rate_3, stiff solver + analytic Jacobian
-    say(f"time domain: {SCENARIO} over {sc.t_end:g} s, {sc.method} (stiff, analytic Jacobian)")
-    prob = ct.problem()
-    t0 = time.perf_counter()
-    stiff = td.integrate(prob, sc)
-    stiff_s = time.perf_counter() - t0
 
-    # ---- fixed-step RK4: at the thesis-style step, and at the largest step RK4 is stable at
+def _bench_rk4(ct, sc, prob, y0, stiff, stiff_s, say) -> dict:
+    """The ``simulate`` block: the stiff run against fixed-step RK4 at the thesis's step and at the
+    largest step RK4 is stable at (each over the first RK4_SPAN s, scaled to the run)."""
     import copy
+
+    from hpsnet.analysis import timedomain as td
+    from hpsnet.core.plugins import benchmarks
 
     span = min(RK4_SPAN, sc.t_end)
     named = [v for _, v in benchmarks("time_signals")]
@@ -181,7 +210,7 @@ def bench(res: dict, model, repeat: int, say) -> None:
     dev, worst = max_dev_rel(stiff, rk, names)
     scale = sc.t_end / span
     rk_s = rk_meas * scale
-    res["simulate"] = {
+    return {
         "scenario": SCENARIO, "t_end": sc.t_end, "method": stiff.stats["method"], "rtol": sc.rtol,
         "stiff_s": stiff_s, "stiff_steps": int(stiff.stats["steps"]), "stiff_nfev": int(stiff.stats["nfev"]),
         "rk4_s": rk_s, "rk4_step": h_stable, "rk4_measured": {"t_end": span, "s": rk_meas, "steps": int(rk.stats["steps"]), "scaled_by": scale},
@@ -191,23 +220,119 @@ def bench(res: dict, model, repeat: int, say) -> None:
         "jacobian_spectral_radius": rho,
         "signals": names,
     }
-    say("time domain: end to end (fresh `hpsnet simulate` processes)")
-    e2e = res["end_to_end"] = end_to_end(model, min(repeat, 3), say)
-    rows = res.setdefault("_rows", [])
-    if rhs_row:
-        rows.append(rhs_row)
-    rows.extend([
+
+
+def _rows(sc, stiff, sim: dict, e2e: dict) -> list:
+    """The readable table's rows of the time-domain block."""
+    stiff_s, rk_s, rho = sim["stiff_s"], sim["rk4_s"], sim["jacobian_spectral_radius"]
+    thesis, meas = sim["rk4_thesis_step"], sim["rk4_measured"]
+    span, h_stable = meas["t_end"], sim["rk4_step"]
+    return [
         [f"time domain: {SCENARIO} {sc.t_end:g} s, {stiff.stats['method']} + analytic Jacobian",
          f"{stiff_s:.2f} s wall, {stiff.stats['steps']} steps, {stiff.stats['nfev']} f", "≤ 2 s"],
         [f"time domain: RK4 h = {RK4_STEP:g} s (thesis step), scaled from {span:g} s",
-         f"{rk_t_meas * scale:.1f} s; deviation {dev_t:.2g} ({worst_t}): " + ("stable" if RK4_STEP * rho <= 2.785 else f"UNSTABLE (h·ρ = {RK4_STEP * rho:.2g} > 2.785)"), ""],
-        [f"time domain: RK4 h = {h_stable:g} s (largest stable), scaled from {span:g} s", f"{rk_s:.1f} s ({rk_meas:.2f} s measured)", ""],
+         f"{thesis['s']:.1f} s; deviation {thesis['max_dev_rel']:.2g} ({thesis['worst']}): "
+         + ("stable" if RK4_STEP * rho <= 2.785 else f"UNSTABLE (h·ρ = {RK4_STEP * rho:.2g} > 2.785)"), ""],
+        [f"time domain: RK4 h = {h_stable:g} s (largest stable), scaled from {span:g} s", f"{rk_s:.1f} s ({meas['s']:.2f} s measured)", ""],
         ["time domain: RK4 (stable step) / stiff", f"{rk_s / stiff_s:.1f}x", "≥ 20x"],
-        [f"time domain: max deviation stiff vs RK4 (stable step) over [0, {span:g}] s", f"{dev:.2e} ({worst})", "≤ 1e-2"],
+        [f"time domain: max deviation stiff vs RK4 (stable step) over [0, {span:g}] s", f"{sim['max_dev_rel']:.2e} ({sim['worst']})", "≤ 1e-2"],
         [f"time domain: warm `simulate` end to end / integration, CSV ({e2e['csv_s']:.2f} s / {e2e['integration_csv_s']:.2f} s)",
          f"{e2e['ratio_csv']:.2f}", "≤ 1.5"],
         [f"time domain: warm `simulate` end to end / integration, npz ({e2e['npz_s']:.2f} s / {e2e['integration_npz_s']:.2f} s)",
          f"{e2e['ratio_npz']:.2f}", ""],
         ["time domain: the same, what is not integration (CSV); a bare `python -c 'import numpy'`",
          f"{e2e['overhead_csv_s']:.2f} s; {e2e['floor_s']:.2f} s", ""],
-    ])
+    ]
+
+
+# =========================================================================== python vs compiled kernel
+def kernel_speedup(path, scenario, repeat: int) -> dict:
+    """The integration time (``stats.wall_s``) of ``scenario`` on the python and the compiled kernel,
+    runs interleaved (python, compiled, python, ...; best of ``repeat`` each, the compiled kernel
+    compiled or loaded before): ``speedup`` python over compiled; their steps and how far apart the
+    results are (``final_max_rel``: the final values, relative; ``max_dev``: the largest deviation
+    over the run, relative to each signal's range)."""
+    from hpsnet.analysis import timedomain as td
+
+    ct = td.compiled(path, scenario)
+    sc = ct.scenario
+    t0 = time.perf_counter()
+    ode = ct.problem().compiled_ode()
+    load_s = time.perf_counter() - t0
+    best: dict = {}
+    last: dict = {}
+    for _ in range(max(1, repeat)):
+        for k in ("python", "compiled"):
+            r = td.integrate(ct.problem(), sc, kernel=k)
+            best[k] = min(best.get(k, math.inf), r.stats["wall_s"])
+            last[k] = r
+    a, b = last["python"], last["compiled"]
+    rng = np.ptp(a.data, axis=1)
+    ok = rng > 0
+    fin = np.abs(b.data[:, -1] - a.data[:, -1]) / np.maximum(np.abs(a.data[:, -1]), 1e-300)
+    return {"model": Path(str(path)).name, "scenario": scenario, "python_s": best["python"], "compiled_s": best["compiled"],
+            "speedup": best["python"] / best["compiled"], "steps_python": int(a.stats["steps"]),
+            "steps_compiled": int(b.stats["steps"]), "final_max_rel": float(np.max(fin[np.abs(a.data[:, -1]) > 0])),
+            "max_dev": float(np.max(np.abs(b.data - a.data)[ok] / rng[ok, None])), "load_s": load_s,
+            "kernel_cache": ode.cache_state}
+
+
+def _bench_kernels(model, repeat, say) -> dict:
+    """``compiled_speedup`` (the bench model's rate_3: python over compiled integration time, same run)
+    and ``kernels``: the same on hps_kinematic's rate_3 and the friction chain; ``compile``: a fresh
+    process with an empty numba cache (the loop and the kernels compiled) and one after it (loaded)."""
+    from hpsnet.analysis.numerics import rodas_compiled
+
+    if not rodas_compiled.available():
+        say("time domain: compiled kernel skipped (numba is not installed)")
+        return {"compiled_speedup": None}
+    out = {"kernels": []}
+    root = Path(__file__).resolve().parents[2] / "models"
+    for path, scen in [(model, SCENARIO)] + [(root / m, s) for m, s in KERNEL_MODELS if (root / m).exists()
+                                               and (root / m).resolve() != Path(model).resolve()]:
+        say(f"time domain: python vs compiled kernel, {Path(path).name} {scen}, interleaved")
+        out["kernels"].append(kernel_speedup(path, scen, repeat))
+    out["compiled_speedup"] = out["kernels"][0]["speedup"]
+    say("time domain: the compiled kernel in a fresh process, cold numba cache then warm")
+    out["compile"] = compile_cost(model)
+    return out
+
+
+def compile_cost(model) -> dict:
+    """``cold_s``: what a fresh ``hpsnet simulate --kernel compiled`` (derivation cached) spends on the
+    compiled kernel with an empty numba cache (``NUMBA_CACHE_DIR`` a new directory: the loop and the
+    model's kernels compiled); ``warm_s``: the same process again (machine code loaded from the cache);
+    ``numba_import_s``: a process that imports numba and stops, less one that imports numpy."""
+    import json
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    cmd = [sys.executable, "-m", "hpsnet", "simulate", str(model), "--scenario", SCENARIO, "--t-end", "0.01",
+           "--kernel", "compiled", "--json", "--quiet"]
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, NUMBA_CACHE_DIR=tmp)
+        env.pop("HPSNET_KERNEL", None)
+        got = [json.loads(subprocess.run(cmd, capture_output=True, text=True, check=True, env=env).stdout)["stats"]
+               for _ in range(2)]
+
+        def wall(code):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", code], check=True, env=env)
+            return time.perf_counter() - t0
+        imp = min(wall("import numba") for _ in range(2)) - min(wall("import numpy") for _ in range(2))
+    return {"cold_s": got[0]["kernel_load_s"], "cold_cache": got[0]["kernel_cache"], "warm_s": got[1]["kernel_load_s"],
+            "warm_cache": got[1]["kernel_cache"], "numba_import_s": imp}
+
+
+def _kernel_rows(sim: dict) -> list:
+    if sim.get("compiled_speedup") is None:
+        return [["time domain: compiled kernel", "numba not installed", ""]]
+    rows = [[f"time domain: {k['model']} {k['scenario']}, integration python / compiled (interleaved)",
+             f"{k['python_s']:.3f} / {k['compiled_s']:.3f} s = {k['speedup']:.1f}x; steps {k['steps_python']} / "
+             f"{k['steps_compiled']}, finals {k['final_max_rel']:.1e}", "≥ 3x"] for k in sim["kernels"]]
+    c = sim["compile"]
+    rows.append(["time domain: compiled kernel in a fresh process: cold numba cache / warm; numba's import",
+                 f"{c['cold_s']:.1f} s / {c['warm_s']:.2f} s; {c['numba_import_s']:.2f} s", ""])
+    return rows
