@@ -20,6 +20,14 @@ does that:
 3. **Newton** with a backtracking line search on the scaled residual; a singular step is an error.
    scipy's ``hybr`` (a trust-region method for square systems) is the fallback when the line
    search stalls far from the solution; it sees the same square, full-rank system.
+4. **Restarts.**  When that fails after pinning, it is retried with the pinned unknowns moved
+   to ``x0 + f·(probe − x0)`` for growing factors f (:data:`RESTARTS`): an unknown may lack a
+   restoring equation near its start only -- a pump dead-headed against a relief valve, shut below
+   its cracking pressure, has none at zero pressure but one above it.  An unknown that is free
+   there too (a bristle) is pinned again at its ``x0`` value.  A solve that succeeds from ``x0``
+   never restarts.  (Not covered: a dead-headed pump against a relief valve with a spool lag -- its
+   opening state starts shut as well; such a circuit solves from ``start = "rest"`` in the time
+   domain.)
 
 Written by hand because no library offers "pin exactly the structurally free unknowns, then solve"
 with these guarantees; the numerics (SVD, LU, hybr) are numpy's and scipy's.
@@ -32,10 +40,16 @@ import numpy as np
 
 #: a singular value below this fraction of the largest (equilibrated matrix) counts as rank loss
 RANK_TOL = 1e-12
+#: the factors on the probe offset of the restarts (a 0.37 bar probe: 3.7 bar ... 370 MPa)
+RESTARTS = (10.0, 100.0, 1000.0, 10000.0)
 
 
 class SteadyStateError(ValueError):
-    """No determined steady state (rank deficiency that pinning does not resolve, or no convergence)."""
+    """No determined steady state (rank deficiency that pinning does not resolve, or no convergence).
+
+    ``pinned``: the indices of the unknowns the failed attempt had pinned."""
+
+    pinned: tuple = ()
 
 
 @dataclass
@@ -74,8 +88,35 @@ def solve(F, J, x0, *, names, eq_names, probe, pins: dict | None = None, tol: fl
     ``names`` / ``eq_names`` label unknowns and equations in messages and the report; ``probe``:
     a deterministic second point (same shape as x0) used to tell identically vanishing rows and
     columns from ones that vanish at x0 by chance; ``pins``: {index: value} for pinned unknowns
-    (default: their value in x0).  Returns (x, report); raises :class:`SteadyStateError`.
+    (default: their value in x0).  Returns (x, report); raises :class:`SteadyStateError` (the
+    error from ``x0`` when the restarts fail too).
     """
+    x0 = np.asarray(x0, dtype=float)
+    kw = dict(names=names, eq_names=eq_names, tol=tol, maxiter=maxiter)
+    try:
+        return _solve_from(F, J, x0, probe=probe, pins=pins, **kw)
+    except SteadyStateError as first:
+        error = first
+    moved = list(error.pinned)
+    if not moved:
+        raise error
+    step = np.asarray(probe, float) - x0
+    held = {j: (pins or {}).get(j, x0[j]) for j in range(x0.size)}
+    for f in RESTARTS:
+        start = x0.copy()
+        start[moved] += f * step[moved]
+        try:
+            x, report = _solve_from(F, J, start, probe=start + step, pins=held, **kw)
+        except SteadyStateError:
+            continue
+        report.method += f" (restarted at {f:g}x the probe offset)"
+        return x, report
+    raise error
+
+
+def _solve_from(F, J, x0, *, names, eq_names, probe, pins: dict | None = None, tol: float = 1e-12,
+                maxiter: int = 200) -> tuple[np.ndarray, SteadyReport]:
+    """One attempt of :func:`solve` from ``x0`` (steps 1-3)."""
     x = np.array(x0, dtype=float)
     n = x.size
     if n == 0:
@@ -89,6 +130,15 @@ def solve(F, J, x0, *, names, eq_names, probe, pins: dict | None = None, tol: fl
     report = SteadyReport(pinned=[names[j] for j in free_cols], dropped=[eq_names[i] for i in dead])
     for j in free_cols:
         x[j] = (pins or {}).get(j, x[j])
+    try:
+        return _newton(F, J, x, rows, cols, report, names=names, eq_names=eq_names, tol=tol, maxiter=maxiter)
+    except SteadyStateError as exc:
+        exc.pinned = tuple(free_cols)
+        raise
+
+
+def _newton(F, J, x, rows, cols, report, *, names, eq_names, tol, maxiter):
+    """Steps 2-3 of :func:`solve` on the square system of ``rows`` x ``cols`` (the rest of ``x`` held)."""
     if len(rows) != len(cols):
         raise SteadyStateError(
             f"{len(rows)} equation(s) for {len(cols)} unknown(s) after dropping the identically vanishing "
@@ -134,23 +184,13 @@ def solve(F, J, x0, *, names, eq_names, probe, pins: dict | None = None, tol: fl
             v = v + dv
             x[ci] = v
             return x, report
-        lam = 1.0
-        while True:
-            vn = v + lam * dv
-            Fn = Fs(vn)
-            mn = np.linalg.norm(rs * Fn)
-            if np.all(np.isfinite(Fn)) and (mn <= (1 - 1e-4 * lam) * merit or mn < 1e-300):
-                break
-            lam /= 2
-            if lam < 1e-8:
-                break
-        if lam < 1e-8:
+        step = _line_search(Fs, Js, v, dv, merit, rs)
+        if step is None:
             break                                   # stalled: try the trust-region method below
-        v, Fv, merit = vn, Fn, mn
+        v, Fv, merit, Jv = step
         if merit == 0:
             x[ci] = v
             return x, report
-        Jv = Js(v)
     from scipy.optimize import root
 
     sol = root(lambda vv: rs * Fs(vv), v, jac=lambda vv: rs[:, None] * Js(vv), method="hybr", options={"xtol": 1e-13})
@@ -161,6 +201,24 @@ def solve(F, J, x0, *, names, eq_names, probe, pins: dict | None = None, tol: fl
         return x, report
     worst = int(np.argmax(np.abs(rs * Fv)))
     raise SteadyStateError(f"Newton did not converge (largest residual: {eq_names[rows[worst]]})")
+
+
+def _line_search(Fs, Js, v, dv, merit, rs):
+    """Backtracking along the Newton step ``dv``: the first of v + dv, v + dv/2, ... that lowers the
+    scaled residual and where no unknown has lost its restoring equation (an exactly zero Jacobian
+    column: a relief valve shut again by an overshoot -- a smaller residual there is a plateau, not
+    progress).  (v, F, merit, J) there, or None when the step shrinks below 1e-8."""
+    lam = 1.0
+    while lam >= 1e-8:
+        vn = v + lam * dv
+        Fn = Fs(vn)
+        mn = np.linalg.norm(rs * Fn)
+        if np.all(np.isfinite(Fn)) and (mn <= (1 - 1e-4 * lam) * merit or mn < 1e-300):
+            Jn = Js(vn)
+            if np.all(np.any(Jn != 0, axis=0)):
+                return vn, Fn, mn, Jn
+        lam /= 2
+    return None
 
 
 def _null_names(rs, Jv, cs, names) -> str:
