@@ -13,6 +13,7 @@ from .study import register as register_study_commands
 from .timedomain import register as register_time_commands
 from hpsnet.core.errors import ModelError
 from hpsnet.core.output import dump_json, table
+from .common import print_notes
 
 
 def _progress(enabled: bool):
@@ -59,6 +60,9 @@ def cmd_modal(args) -> int:
     cm = mechanical(model, use_cache=not args.no_cache)
     M, C, K = cm.matrices()
     modes = analyse(M, C, K, cm.dofs)
+    from hpsnet.assembly.notes import linear_notes
+
+    notes = linear_notes(model)
     if args.plot:
         from hpsnet.outputs.plots import mode_shapes
 
@@ -66,7 +70,7 @@ def cmd_modal(args) -> int:
     if args.json:
         keys = ("frequency_hz", "damping_ratio", "dominant", "shape", "energy")   # the documented contract
         out = modes.as_json()["modes"]
-        dump_json({"modes": out if args.details else [{k: m[k] for k in keys} for m in out]})
+        dump_json({"modes": out if args.details else [{k: m[k] for k in keys} for m in out], **({"notes": notes} if notes else {})})
         return 0
     rows = []
     for k, m in enumerate(modes.as_json()["modes"]):
@@ -79,6 +83,7 @@ def cmd_modal(args) -> int:
     if cc.dependent:
         print(f"configuration-dependent constraint ({', '.join(cc.components)}): linearised at u = 0 (every DOF at 0, "
               "unloaded); --at DOF=VALUE linearises about another configuration")
+    print_notes(notes)
     if args.plot:
         print(f"mode shapes drawn to {args.plot}")
     return 0
@@ -296,6 +301,11 @@ def cmd_check(args) -> int:
         out["unknowns"] = list(cn.unknowns)
         out["operating_inputs"] = {k: float(v) for k, v in cn.op.inputs.items()}
         out["operating_point"] = {k: float(v) for k, v in cn.op.as_dict().items() if k in hyd}
+    from hpsnet.assembly.notes import linear_notes
+
+    notes = linear_notes(model, cn.op if hyd else None)
+    if notes:
+        out["notes"] = notes
     if args.json:
         dump_json(out)
         return 0
@@ -308,6 +318,7 @@ def cmd_check(args) -> int:
         text += (f"; {len(hyd)} hydraulic nodes, {len(out['unknowns'])} small-signal unknowns, operating point solved"
                  + (f" at {inp} (SI)" if inp else ""))
     print(f"{args.file}: OK -- {text}")
+    print_notes(notes)
     return 0
 
 

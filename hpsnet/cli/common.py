@@ -67,3 +67,21 @@ def progress_printer(enabled):
 
     return say
 
+
+
+def print_notes(notes) -> None:
+    """The components' notes on a linear analysis (:mod:`hpsnet.assembly.notes`), one line each."""
+    for n in notes or ():
+        print(f"note: {n}")
+
+
+def provider_notes(prov) -> list[str]:
+    """The components' notes at a frequency-domain provider's linearisation point (the built-in
+    network form; a plugin's form carries none)."""
+    cn = getattr(prov, "cn", None)
+    model = getattr(cn, "_model", None)
+    if model is None:
+        return []
+    from hpsnet.assembly.notes import linear_notes
+
+    return linear_notes(model, getattr(cn, "op", None))

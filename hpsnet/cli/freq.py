@@ -48,8 +48,9 @@ def cmd_roots(args) -> int:
             for r in roots]
     if args.map:
         _map(prov, rect, res.roots, args.map, title=f"{args.file}: log10|det T(λ)| ({args.form} form, {getattr(args, 'subsystem', 'coupled')})")
+    notes = cli_common.provider_notes(prov)
     if args.json:
-        dump_json({"roots": rows, "count": int(res.count), "evaluations": int(res.evaluations)})
+        dump_json({"roots": rows, "count": int(res.count), "evaluations": int(res.evaluations), **({"notes": notes} if notes else {})})
         return 0
     tab = [[i + 1, r["re"], r["im"], r["frequency_hz"], f"{r['residual']:.1e}"] for i, r in enumerate(rows)]
     print(table(["#", "Re λ [1/s]", "Im λ [rad/s]", "f [Hz]", "residual"], tab,
@@ -57,6 +58,7 @@ def cmd_roots(args) -> int:
                       f"Re [{rect[0]:g}, {rect[1]:g}] x Im [{rect[2]:g}, {rect[3]:g}]"))
     print(f"\ncertified count (argument principle): {res.count}; located {len(res.roots)}; {res.evaluations} evaluations"
           + ("; conjugate pairs shown once" if args.pairs else ""))
+    cli_common.print_notes(notes)
     if args.map:
         print(f"map drawn to {args.map}")
     return 0
