@@ -1,8 +1,9 @@
 """Reading model files: bytes to TOML tables, ``[model] extends`` resolved.
 
 A variant file (``[model] extends = "base.toml"``, relative to the file) overrides its
-base's tables key by key (a component table with another ``type`` replaces the base's whole; a
-lookup table's ``file`` stays relative to the file that names it); :func:`resolve_extends` returns the merged table and the texts of
+base's tables key by key (a component table with another ``type``, or with ``inherit = false``,
+replaces the base's whole -- the way to drop a base key, e.g. a pump's ``flow`` for its
+``displacement``; a lookup table's ``file`` stays relative to the file that names it); :func:`resolve_extends` returns the merged table and the texts of
 the file and its ancestors (their joined bytes are the model's content digest).  Nothing is
 evaluated: TOML is data.
 """
@@ -48,6 +49,7 @@ def resolve_extends(path: Path, text: str, seen=()) -> tuple[dict, list[str]]:
     """(raw table with ``[model] extends`` resolved, texts of the file and its ancestors)."""
     raw = parse_toml(text, str(path))
     ext = (raw.get("model") or {}).get("extends") if isinstance(raw.get("model"), dict) else None
+    replaced = _pop_inherit(raw, str(path), variant=ext is not None)
     if ext is None:
         return raw, [text]
     if not isinstance(ext, str):
@@ -67,11 +69,30 @@ def resolve_extends(path: Path, text: str, seen=()) -> tuple[dict, list[str]]:
     if isinstance(comps, dict) and isinstance(base_comps, dict):
         for cname, table in comps.items():
             btab = base_comps.get(cname)
-            if isinstance(table, dict) and isinstance(btab, dict) and "type" in table and table["type"] != btab.get("type"):
+            if isinstance(table, dict) and isinstance(btab, dict) and (
+                    cname in replaced or ("type" in table and table["type"] != btab.get("type"))):
                 merged["components"][cname] = table
     merged["model"] = dict(merged.get("model", {}))
     merged["model"].pop("extends", None)
     return merged, texts + [text]
+
+
+def _pop_inherit(raw: dict, fname: str, *, variant: bool) -> set:
+    """Remove the components' ``inherit`` keys; the names of those with ``inherit = false``."""
+    out = set()
+    comps = raw.get("components")
+    for cname, table in (comps.items() if isinstance(comps, dict) else ()):
+        if not (isinstance(table, dict) and "inherit" in table):
+            continue
+        flag = table.pop("inherit")
+        where = f"component {cname!r}: inherit"
+        if not isinstance(flag, bool):
+            raise ModelError(f"must be true or false, got {flag!r}", file=fname, where=where)
+        if not variant:
+            raise ModelError("applies to a variant file only (one with [model] extends)", file=fname, where=where)
+        if not flag:
+            out.add(cname)
+    return out
 
 
 def _rebase_table_files(raw: dict, base_dir: Path, child_dir: Path) -> dict:
