@@ -144,13 +144,27 @@ class Pipe(Component):
 
 
 class Pump(Component):
-    """Positive-displacement (vane) pump delivering ``flow`` into ``out``.
+    """Positive-displacement (vane) pump delivering a mean flow Q̄ into ``out``.
 
-    Time domain: q_out = Q̄·(1 + α·sin(2π·N_v·n/60·t)), the fundamental of the
-    vane ripple (thesis 3.15 states the ripple as a pressure ripple α·P̄ of the
-    mean pressure; for a flow-source pump the delivered flow carries it --
-    documented modelling choice).  The inlet is not modelled (suction from
-    the tank is implicit).
+    The mean flow is ``flow`` (a fixed delivered flow, the thesis's Q_pump), or -- a regulated
+    pump, ``displacement`` and ``flow_limit`` instead -- the integrated flow-control valve's
+    characteristic: the geometric flow q_g = displacement·n (n = ``speed_rpm``/60 rev/s) held at
+    ``flow_limit`` once it exceeds it, as a smooth min
+
+        Q̄ = q_g·(1 + (q_g/flow_limit)^p)^(−1/p),   p = ``sharpness`` (default 8)
+
+    (the p-norm of the two; analytic for q_g ≥ 0 and exactly 0 at n = 0; relative error
+    against the sharp min(q_g, flow_limit) below (q_g/flow_limit)^p/p under the corner speed and
+    (flow_limit/q_g)^p/p above it: 8e-5 at 0.4× and 2e-6 at 4× the corner speed for p = 8;
+    2^(−1/p) = 0.917 at the corner).  The by-passed excess goes back to the inlet inside the
+    pump and does not appear in the network.  A vane pump's flow-control valve holds about
+    6-10 L/min above ~1000 rpm (shop-manual figures: Ford 3.0 L 9.8 L/min at 1500 rpm).
+
+    Time domain: q_out = Q̄·(1 + α·sin(2π·N_v·n/60·t)), the fundamental of the vane ripple at
+    vanes × speed (thesis 3.15 states the ripple as a pressure ripple α·P̄ of the mean pressure;
+    for a flow-source pump the delivered flow carries it -- documented modelling choice).  At
+    speed 0 a regulated pump delivers nothing and has no ripple (a stalled engine: manual
+    steering).  The inlet is not modelled (suction from the tank is implicit).
 
     Small-signal boundary (``boundary`` option): ``"flow"`` -- an ideal flow
     source, Q_U = 0 in free vibration (the state form 5.19-5.31 and the
@@ -159,13 +173,16 @@ class Pump(Component):
     point is always flow-driven.
     """
 
-    summary = "pump: mean flow with vane ripple; small-signal flow or pressure source"
+    summary = "pump: mean flow (fixed, or displacement*speed regulated to flow_limit) with vane ripple"
     ports = {"out": HYD}
     parameters = {
-        "flow": Param("m^3/s", positive=True, doc="mean delivered flow"),
+        "flow": Param("m^3/s", default=0.0, positive=True, doc="mean delivered flow (instead of displacement and flow_limit)"),
+        "displacement": Param("m^3", default=0.0, positive=True, doc="geometric displacement per revolution (regulated pump)"),
+        "flow_limit": Param("m^3/s", default=0.0, positive=True, doc="flow-control valve setting (regulated pump)"),
+        "sharpness": Param("", default=8, positive=True, doc="exponent p of the smooth min of displacement*speed and flow_limit"),
         "ripple": Param("", default=0.017, nonnegative=True, doc="ripple coefficient α (thesis 1.7 %)"),
         "vanes": Param("", default=10, positive=True, doc="number of vanes N_v"),
-        "speed_rpm": Param("rpm", default=1000.0, positive=True, doc="pump speed"),
+        "speed_rpm": Param("rpm", default=1000.0, nonnegative=True, doc="pump speed"),
     }
     options = {"boundary": Option(("flow", "pressure"), "flow", "small-signal boundary: flow source (Q_U = 0) or pressure source (P_U = 0)")}
 
@@ -174,11 +191,30 @@ class Pump(Component):
         a = values.get("ripple")
         if a is not None and a >= 1:
             return [("ripple", f"a ripple coefficient >= 1 ({a:g}) makes the pump flow negative")]
+        flow, disp, lim = (values.get(k) or 0.0 for k in ("flow", "displacement", "flow_limit"))
+        if flow > 0 and (disp > 0 or lim > 0):
+            return [("displacement" if disp > 0 else "flow_limit",
+                     "give either flow (a fixed delivered flow) or displacement and flow_limit (a regulated pump), not both")]
+        if flow <= 0 and not (disp > 0 and lim > 0):
+            missing = "flow_limit" if disp > 0 else ("displacement" if lim > 0 else "flow")
+            return [(missing, "give the delivered flow, or displacement and flow_limit (a regulated pump)")]
         return []
+
+    @property
+    def regulated(self) -> bool:
+        return (self.values.get("flow") or 0.0) <= 0
+
+    def mean_flow(self):
+        """Q̄ in the parameters (the regulated pump's smooth min, or ``flow``)."""
+        if not self.regulated:
+            return self.flow
+        q_g = self.displacement * self.speed_rpm / 60
+        p = self.sharpness
+        return q_g * (1 + (q_g / self.flow_limit) ** p) ** (-1 / p)
 
     def equations(self, eq):
         w = 2 * eq.sym.pi * self.vanes * self.speed_rpm / 60
-        eq.flow("out", -self.flow * (1 + self.ripple * eq.sym.sin(w * eq.t)))
+        eq.flow("out", -self.mean_flow() * (1 + self.ripple * eq.sym.sin(w * eq.t)))
 
     def frequency(self, eq):
         if self.boundary == "pressure":
@@ -188,9 +224,10 @@ class Pump(Component):
         # flow source: no small-signal flow (Q_U = 0): nothing to add
 
     def check_operating(self, op):
-        """``op``: callable evaluating an expression at the operating point."""
-        q = op(self.flow)
-        if not q > 0:
+        """``op``: callable evaluating an expression at the operating point.  A regulated pump at
+        speed 0 delivers nothing: a valid operating point (all pressures at the tank's)."""
+        q = op(self.mean_flow())
+        if q < 0 or (q == 0 and not self.regulated):
             return f"negative (or zero) flow through the pump: {q:g} m^3/s"
         return None
 
@@ -224,6 +261,78 @@ class Orifice(_partial.PartialCompliant):
 
     def law(self, eq):
         return orifice_flow(eq.sym, self.Cd, self.area, self.dx(eq), self.density, self.p_transition)
+
+
+def relief_opening(sym, dp, p_crack, p_range):
+    """Opened fraction of a relief valve against its pressure drop: 0 up to ``p_crack``, 1 from
+    ``p_crack + p_range``, the smoothstep 3ξ² − 2ξ³ of ξ = (Δp − p_crack)/p_range between
+    (C¹: no kink where the valve cracks or where it is fully open).  Exactly 0, with a zero
+    derivative, when closed: a linearisation there sees no branch."""
+    xi = (dp - p_crack) / p_range
+    return sym.Piecewise((0, xi <= 0), (xi ** 2 * (3 - 2 * xi), xi < 1), (1, True))
+
+
+class ReliefValve(Component):
+    """Pressure-relief valve a → b: a turbulent orifice (:func:`orifice_flow`) whose area opens with
+    the pressure drop Δp = p_a − p_b, A = area_max·x, x = :func:`relief_opening` (0 below p_crack,
+    1 above p_crack + p_range, C¹ between).  Its steady pressure at a flow q through it is the
+    orifice law solved for Δp at the opened area (fully open: Δp = ρ/2·(q/(Cd·area_max))²).
+
+    ``tau > 0``: the spool lags, τ·ẋ = x_static(Δp) − x (a first-order spool, its opening an
+    internal state ``x``); ``tau = 0``: static, x = x_static(Δp).  No flow from b to a (closed
+    for Δp ≤ p_crack).
+
+    Small-signal (linearised at the operating point like every component without
+    ``frequency``): its conductance ∂q/∂Δp there -- with the opening's slope when it is cracked
+    -- or, closed, nothing (exact zero: no branch).  :meth:`linear_note` says which.
+
+    Provenance: the static relief valve of Simscape Fluids' *Pressure Relief Valve (IL)* (an
+    orifice whose area follows the normalised pressure (Δp − p_set)/(p_max − p_set) -- here with a
+    C¹ smoothstep for its linear ramp and end smoothing) and of the Modelica Hydraulic library's
+    ``Valves.PressureControl.PressureReliefValve`` (pMin, pMax, AMax, Cd and a first-order spool
+    time constant t1); HPS pumps relieve at 7.8-10.2 MPa (shop-manual figures, issue 19).
+    """
+
+    summary = "pressure-relief valve: orifice opening C1 from p_crack to p_crack + p_range (optional spool lag)"
+    ports = {"a": HYD, "b": HYD}
+    parameters = {
+        "p_crack": Param("Pa", positive=True, doc="cracking pressure drop (area 0 up to it)"),
+        "p_range": Param("Pa", positive=True, doc="pressure rise from cracking to fully open"),
+        "area_max": Param("m^2", positive=True, doc="fully open area"),
+        "Cd": Param("", default=0.7, positive=True, doc="discharge coefficient"),
+        "tau": Param("s", default=0.0, nonnegative=True, doc="spool time constant (0: static)"),
+        "p_transition": Param("Pa", default=1000.0, positive=True, doc="laminar/turbulent blend pressure"),
+        **_fluid("density"),
+    }
+
+    def opening(self, sym, dp):
+        """The static opened fraction at the drop ``dp``."""
+        return relief_opening(sym, dp, self.p_crack, self.p_range)
+
+    def equations(self, eq):
+        dp = eq.x("a") - eq.x("b")
+        x = self.opening(eq.sym, dp)
+        if (self.values.get("tau") or 0.0) > 0:
+            xs = x
+            x = eq.variable("x")
+            eq.residual(self.tau * eq.der(x) - (xs - x))
+        q = orifice_flow(eq.sym, self.Cd, self.area_max * x, dp, self.density, self.p_transition)
+        eq.flow("a", q)
+        eq.flow("b", -q)
+
+    def linear_note(self, at):
+        """Open or closed at the linearisation point (``at.x``: hydraulic pressures there, or None)."""
+        pa, pb = at.x("a"), at.x("b")
+        if pa is None or pb is None:
+            return None
+        v = self.values
+        dp = pa - pb
+        if dp <= v["p_crack"]:
+            return f"closed at the operating point (drop {dp:.4g} Pa <= p_crack {v['p_crack']:.4g} Pa): no small-signal branch"
+        xi = min((dp - v["p_crack"]) / v["p_range"], 1.0)
+        frac = xi * xi * (3 - 2 * xi)
+        return (f"open {100 * frac:.3g} % at the operating point (drop {dp:.4g} Pa): linear analyses take its conductance "
+                "there" + (" (with the opening's slope)" if frac < 1 else ""))
 
 
 class Volume(Component):

@@ -84,3 +84,28 @@ class Friction(_partial.PartialFriction):
         "beta": Param("s/rad", default=1000.0, positive=True, doc="tanh sharpness (thesis: 1000)"),
     }
     amplitude = "T0"          # the parameter PartialFriction's law scales
+
+
+class HardStop(_partial.PartialHardStop):
+    """Two-sided angular stop (Modelica ``ElastoGap``, Simscape's Rotational Hard Stop): the relative
+    angle φ_a − φ_b is free in [lower, upper]; beyond, a contact torque k·penⁿ + d·ṗen that never
+    pulls, C¹ over ``width`` (:func:`components._partial.contact_force`).  A rotary valve's torsion-bar
+    (fail-safe) stop: ``a`` on the input shaft, ``b`` on the pinion -- past it the wheel drives the
+    pinion directly.
+
+    Linear analyses linearise it at their operating point: open there, it contributes nothing; in
+    contact, its tangent stiffness and damping (they say which).
+    """
+
+    summary = "two-sided angular stop: free in [lower, upper], C1 contact k*pen^n + d*pen' beyond, never pulling"
+    ports = {"a": ROT, "b": ROT}
+    position_unit = "rad"
+    parameters = {
+        "lower": Param("rad", doc="lower bound of phi_a - phi_b"),
+        "upper": Param("rad", doc="upper bound of phi_a - phi_b"),
+        "k": Param("N*m/rad", positive=True, doc="contact stiffness (for n != 1: an SI number, N*m/rad^n)"),
+        "d": Param("N*m*s/rad", default=0.0, nonnegative=True, doc="contact damping"),
+        "n": Param("", default=1, doc="contact torque exponent (>= 1)"),
+        "width": Param("rad", default=1e-5, positive=True,
+                       doc="penetration over which the contact comes in (C1 onset; exact law beyond it)"),
+    }

@@ -65,3 +65,27 @@ class Friction(_partial.PartialFriction):
         "beta": Param("s/m", default=1000.0, positive=True, doc="tanh sharpness (thesis: 1000)"),
     }
     amplitude = "F0"          # the parameter PartialFriction's law scales
+
+
+class HardStop(_partial.PartialHardStop):
+    """Two-sided end stop (Modelica ``ElastoGap``, Simscape's Translational Hard Stop): the relative
+    position x_a − x_b is free in [lower, upper]; beyond, a contact force k·penⁿ + d·ṗen that never
+    pulls, C¹ over ``width`` (:func:`components._partial.contact_force`).  A rack end stop: ``a`` on
+    the rack, ``b`` on the housing.
+
+    Linear analyses linearise it at their operating point: open there, it contributes nothing; in
+    contact, its tangent stiffness and damping (they say which).
+    """
+
+    summary = "two-sided end stop: free in [lower, upper], C1 contact k*pen^n + d*pen' beyond, never pulling"
+    ports = {"a": TRANS, "b": TRANS}
+    position_unit = "m"
+    parameters = {
+        "lower": Param("m", doc="lower bound of x_a - x_b"),
+        "upper": Param("m", doc="upper bound of x_a - x_b"),
+        "k": Param("N/m", positive=True, doc="contact stiffness (for n != 1: an SI number, N/m^n)"),
+        "d": Param("N*s/m", default=0.0, nonnegative=True, doc="contact damping"),
+        "n": Param("", default=1, doc="contact force exponent (>= 1; 1.5: Hertz)"),
+        "width": Param("m", default=1e-5, positive=True,
+                       doc="penetration over which the contact comes in (C1 onset; exact law beyond it)"),
+    }
