@@ -11,7 +11,8 @@ analyses instead of linearising ``equations`` (the distributed pipe).
 
 Reference: thesis eqs 2.2-2.7 (line impedances), 3.15 (pump), 3.20-3.27
 (valve, cylinder), 5.2-5.16 (frequency-domain hydraulic subsystem); the
-SPEC §6 slips are noted where they matter.
+SPEC §6 slips are noted where they matter.  The relief valve and the regulated
+pump (issue 19) give their provenance in their docstrings.
 """
 from hpsnet.model.component import Component, Option, Param
 from hpsnet.core.ports import HYD, ROT, TRANS
@@ -191,6 +192,9 @@ class Pump(Component):
         a = values.get("ripple")
         if a is not None and a >= 1:
             return [("ripple", f"a ripple coefficient >= 1 ({a:g}) makes the pump flow negative")]
+        p = values.get("sharpness")
+        if p is not None and p < 1:
+            return [("sharpness", f"the smooth min's exponent must be >= 1 (a C1 flow at zero speed), got {p:g}")]
         flow, disp, lim = (values.get(k) or 0.0 for k in ("flow", "displacement", "flow_limit"))
         if flow > 0 and (disp > 0 or lim > 0):
             return [("displacement" if disp > 0 else "flow_limit",

@@ -124,7 +124,7 @@ def test_boost_curve_levels_off_at_the_relief_pressure(run_cli):
     stability map had to stop there); hps_vehicle's relief valve holds 8.6 MPa from 2.4 deg on, to 3 deg and beyond."""
     v = run_cli.json("valve", VEH, "--twist-max", "3deg", "--points", "31", "--json")
     k = run_cli.json("valve", KIN, "--twist-max", "2.3deg", "--points", "47", "--json")
-    pv, pk = np.array(v["cylinder_pressure"]), np.array(k["cylinder_pressure"])
+    pv, pk = np.array(v["signals"]["cylinder_pressure"]), np.array(k["signals"]["cylinder_pressure"])
     assert P_CRACK < pv.max() < P_FULL                                   # measured: 8.60 MPa from 2.4 deg
     assert pk.max() > 100 * P_FULL                                       # measured: 1305 MPa at 2.3 deg
 
