@@ -314,7 +314,7 @@ def test_scan_sees_the_package(hpsnet_scan):
                  ("hpsnet.analysis.study.analyses", "hpsnet.analysis.roots"),     # a package: its __init__
                  ("hpsnet.analysis.roots", "hpsnet.analysis.roots.search"),       # from a package's __init__
                  ("hpsnet.analysis.roots.search", "hpsnet.analysis.roots.polish"),
-                 ("hpsnet.analysis.timedomain.scenario", "hpsnet.core.errors")]:  # across layers
+                 ("hpsnet.model.scenario", "hpsnet.core.errors")]:  # across layers
         assert graph.has_edge(a, b), (a, b)
 
 

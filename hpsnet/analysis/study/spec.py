@@ -209,6 +209,32 @@ def load_study(path) -> Study:
     """Read and check a study file (see :mod:`hpsnet.analysis.study`)."""
     path = Path(path)
     file = str(path)
+    raw, data = _read_toml(path, file)
+    st = raw["study"]
+    model, analysis, method = _subject(st, path, file)
+    samples, seed, chunk, so, levels = _sampling(st, method, file)
+    vary_t = _table(st, "vary", "study.vary", file)
+    if not vary_t:
+        raise ModelError("[study.vary] is empty: name at least one parameter to vary, e.g. K_B = { tolerance = \"5 %\" }",
+                         file=file, where="[study.vary]")
+    vary = [_vary(n, s, file) for n, s in _flatten(vary_t)]
+    for other in ("roots", "simulate", "modal"):
+        if other in st and other != analysis:
+            raise ModelError(f"[study.{other}] is for analysis = \"{other}\", but the analysis is {analysis!r}", file=file)
+    out = Study(file=file, model=str(model), analysis=analysis, method=method, samples=samples, seed=seed, vary=vary,
+                digest=hashlib.sha256(data).hexdigest(), chunk=chunk, second_order=so, levels=levels,
+                name=str(st.get("name", path.stem)), description=str(st.get("description", "")))
+    if analysis == "roots":
+        out.roots = _roots_settings(st, file)
+    elif analysis == "simulate":
+        out.simulate, out.metrics = _simulate_settings(st, file)
+    elif analysis == "modal":
+        _check_keys(_table(st, "modal", "study.modal", file), MODAL_KEYS, "study.modal", file)
+    return out
+
+
+def _read_toml(path: Path, file: str) -> tuple[dict, bytes]:
+    """(the study file's tables, its bytes); it has a [study] table and nothing else."""
     from hpsnet.core.files import read_bytes
 
     try:
@@ -228,8 +254,12 @@ def load_study(path) -> Study:
     for k in raw:
         if k != "study":
             raise ModelError(f"unknown table [{k}]; a study file has only [study] and its sub-tables", file=file)
-    st = raw["study"]
-    _check_keys(st, STUDY_KEYS, "study", file)
+    _check_keys(raw["study"], STUDY_KEYS, "study", file)
+    return raw, data
+
+
+def _subject(st: dict, path: Path, file: str) -> tuple[Path, str, str]:
+    """(the model file's resolved path, the analysis, the sampling method)."""
     if "model" not in st or not isinstance(st["model"], str) or not st["model"]:
         raise ModelError("[study] model: give the model file, relative to the study file", file=file)
     model = (path.parent / st["model"]).resolve()
@@ -243,6 +273,11 @@ def load_study(path) -> Study:
     if method not in METHODS:
         raise ModelError(f"unknown method {method!r}{suggest(str(method), METHODS)}; methods: {', '.join(METHODS)}",
                          file=file, where="[study] method")
+    return model, analysis, method
+
+
+def _sampling(st: dict, method: str, file: str) -> tuple[int, int, int | None, bool, int]:
+    """(samples, seed, chunk, second_order, levels), each checked against the method."""
     if "samples" not in st:
         raise ModelError("[study] samples: give the number of samples (sobol/morris: SALib's base N; grid: points per axis)", file=file)
     samples = _int(st["samples"], "[study] samples", file, lo=2 if method == "grid" else 1)
@@ -252,74 +287,73 @@ def load_study(path) -> Study:
     if not isinstance(so, bool):
         raise ModelError(f"second_order must be true or false, got {so!r}", file=file, where="[study] second_order")
     levels = _int(st.get("levels", 4), "[study] levels", file, lo=2)
-    for k in ("second_order",):
-        if k in st and method != "sobol":
-            raise ModelError(f"{k} applies to method = \"sobol\"", file=file, where=f"[study] {k}")
+    if "second_order" in st and method != "sobol":
+        raise ModelError("second_order applies to method = \"sobol\"", file=file, where="[study] second_order")
     if "levels" in st and method != "morris":
         raise ModelError("levels applies to method = \"morris\"", file=file, where="[study] levels")
-    vary_t = _table(st, "vary", "study.vary", file)
-    if not vary_t:
-        raise ModelError("[study.vary] is empty: name at least one parameter to vary, e.g. K_B = { tolerance = \"5 %\" }",
-                         file=file, where="[study.vary]")
-    vary = [_vary(n, s, file) for n, s in _flatten(vary_t)]
-    for other in ("roots", "simulate", "modal"):
-        if other in st and other != analysis:
-            raise ModelError(f"[study.{other}] is for analysis = \"{other}\", but the analysis is {analysis!r}", file=file)
-    out = Study(file=file, model=str(model), analysis=analysis, method=method, samples=samples, seed=seed, vary=vary,
-                digest=hashlib.sha256(data).hexdigest(), chunk=chunk, second_order=so, levels=levels,
-                name=str(st.get("name", path.stem)), description=str(st.get("description", "")))
-    if analysis == "roots":
-        rt = _table(st, "roots", "study.roots", file)
-        _check_keys(rt, ROOTS_KEYS, "study.roots", file)
-        for k in ("re", "im"):
-            if k not in rt:
-                raise ModelError(f"[study.roots] {k}: give the window, e.g. re = [-200, 1], im = [1, 3500]", file=file)
-        inputs = rt.get("inputs", {})
-        if not isinstance(inputs, dict):
-            raise ModelError("inputs: a table of operating inputs, e.g. inputs = { twist = \"0.5 deg\" }", file=file,
-                             where="[study.roots] inputs")
-        inputs = dict(inputs)
-        for k, v in inputs.items():
-            if isinstance(v, bool) or not isinstance(v, (int, float, str)):
-                raise ModelError(f"input {k!r}: a number (SI) or a quantity, got {v!r}", file=file, where="[study.roots] inputs")
-        out.roots = {"re": _pair(rt["re"], "[study.roots] re", file), "im": _pair(rt["im"], "[study.roots] im", file),
-                     "form": rt.get("form", "network"), "subsystem": rt.get("subsystem", "coupled"),
-                     "inputs": inputs, "reduce": rt.get("reduce")}
-        if not isinstance(out.roots["form"], str):
-            raise ModelError(f"form: the name of a form (network, or a plugin's), got {out.roots['form']!r}", file=file,
-                             where="[study.roots] form")
-        if out.roots["subsystem"] not in ("coupled", "hydraulic"):
-            raise ModelError(f"unknown subsystem {out.roots['subsystem']!r}; use 'coupled' or 'hydraulic'", file=file,
-                             where="[study.roots] subsystem")
-        if out.roots["reduce"] is not None and not isinstance(out.roots["reduce"], str):
-            raise ModelError("reduce: the name of an [analysis.reductions.NAME] of the model", file=file, where="[study.roots] reduce")
-    elif analysis == "simulate":
-        sm = _table(st, "simulate", "study.simulate", file)
-        _check_keys(sm, SIMULATE_KEYS, "study.simulate", file)
-        if not isinstance(sm.get("scenario"), str):
-            raise ModelError("[study.simulate] scenario: name a [scenarios.NAME] of the model", file=file)
-        metrics = sm.get("metrics")
-        if not isinstance(metrics, list) or not metrics:
-            raise ModelError("[study.simulate] metrics: give a list such as [\"shudder\", \"max:twist_angle\"]", file=file)
-        out.metrics = [_metric(m, file) for m in metrics]
-        seen = set()
-        for mt in out.metrics:
-            if mt.text in seen:
-                raise ModelError(f"metric {mt.text!r} is listed twice", file=file, where="[study.simulate] metrics")
-            seen.add(mt.text)
-        t_end = sm.get("t_end")
-        if t_end is not None and (isinstance(t_end, bool) or not isinstance(t_end, (int, float)) or not t_end > 0):
-            raise ModelError(f"t_end must be a time > 0 s, got {t_end!r}", file=file, where="[study.simulate] t_end")
-        sig = sm.get("shudder_signal", "boost_force")
-        if not isinstance(sig, str):
-            raise ModelError("shudder_signal: the name of a signal", file=file, where="[study.simulate] shudder_signal")
-        out.simulate = {"scenario": sm["scenario"], "t_end": None if t_end is None else float(t_end), "shudder_signal": sig,
-                        "shudder_band": _pair(sm["shudder_band"], "[study.simulate] shudder_band", file) if "shudder_band" in sm else (10.0, 40.0),
-                        "growth_window": _pair(sm["growth_window"], "[study.simulate] growth_window", file) if "growth_window" in sm else None}
-        # onset:SIGNAL: the shudder band if the file gives one, else hpsnet.analysis.postprocess.oscillation_onset's (15, 30) Hz
-        out.simulate["onset_band"] = out.simulate["shudder_band"] if "shudder_band" in sm else (15.0, 30.0)
-    elif analysis == "modal":
-        _check_keys(_table(st, "modal", "study.modal", file), MODAL_KEYS, "study.modal", file)
+    return samples, seed, chunk, so, levels
+
+
+def _roots_settings(st: dict, file: str) -> dict:
+    """``[study.roots]``: the window, form, subsystem, operating inputs and reduction."""
+    rt = _table(st, "roots", "study.roots", file)
+    _check_keys(rt, ROOTS_KEYS, "study.roots", file)
+    for k in ("re", "im"):
+        if k not in rt:
+            raise ModelError(f"[study.roots] {k}: give the window, e.g. re = [-200, 1], im = [1, 3500]", file=file)
+    inputs = rt.get("inputs", {})
+    if not isinstance(inputs, dict):
+        raise ModelError("inputs: a table of operating inputs, e.g. inputs = { twist = \"0.5 deg\" }", file=file,
+                         where="[study.roots] inputs")
+    inputs = dict(inputs)
+    for k, v in inputs.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float, str)):
+            raise ModelError(f"input {k!r}: a number (SI) or a quantity, got {v!r}", file=file, where="[study.roots] inputs")
+    out = {"re": _pair(rt["re"], "[study.roots] re", file), "im": _pair(rt["im"], "[study.roots] im", file),
+           "form": rt.get("form", "network"), "subsystem": rt.get("subsystem", "coupled"),
+           "inputs": inputs, "reduce": rt.get("reduce")}
+    if not isinstance(out["form"], str):
+        raise ModelError(f"form: the name of a form (network, or a plugin's), got {out['form']!r}", file=file,
+                         where="[study.roots] form")
+    if out["subsystem"] not in ("coupled", "hydraulic"):
+        raise ModelError(f"unknown subsystem {out['subsystem']!r}; use 'coupled' or 'hydraulic'", file=file,
+                         where="[study.roots] subsystem")
+    if out["reduce"] is not None and not isinstance(out["reduce"], str):
+        raise ModelError("reduce: the name of an [analysis.reductions.NAME] of the model", file=file, where="[study.roots] reduce")
+    return out
+
+
+def _simulate_settings(st: dict, file: str) -> tuple[dict, list[Metric]]:
+    """``[study.simulate]``: the scenario and its settings, and the metrics."""
+    sm = _table(st, "simulate", "study.simulate", file)
+    _check_keys(sm, SIMULATE_KEYS, "study.simulate", file)
+    if not isinstance(sm.get("scenario"), str):
+        raise ModelError("[study.simulate] scenario: name a [scenarios.NAME] of the model", file=file)
+    metrics = _metrics(sm, file)
+    t_end = sm.get("t_end")
+    if t_end is not None and (isinstance(t_end, bool) or not isinstance(t_end, (int, float)) or not t_end > 0):
+        raise ModelError(f"t_end must be a time > 0 s, got {t_end!r}", file=file, where="[study.simulate] t_end")
+    sig = sm.get("shudder_signal", "boost_force")
+    if not isinstance(sig, str):
+        raise ModelError("shudder_signal: the name of a signal", file=file, where="[study.simulate] shudder_signal")
+    out = {"scenario": sm["scenario"], "t_end": None if t_end is None else float(t_end), "shudder_signal": sig,
+           "shudder_band": _pair(sm["shudder_band"], "[study.simulate] shudder_band", file) if "shudder_band" in sm else (10.0, 40.0),
+           "growth_window": _pair(sm["growth_window"], "[study.simulate] growth_window", file) if "growth_window" in sm else None}
+    # onset:SIGNAL: the shudder band if the file gives one, else hpsnet.analysis.postprocess.oscillation_onset's (15, 30) Hz
+    out["onset_band"] = out["shudder_band"] if "shudder_band" in sm else (15.0, 30.0)
+    return out, metrics
+
+
+def _metrics(sm: dict, file: str) -> list[Metric]:
+    metrics = sm.get("metrics")
+    if not isinstance(metrics, list) or not metrics:
+        raise ModelError("[study.simulate] metrics: give a list such as [\"shudder\", \"max:twist_angle\"]", file=file)
+    out = [_metric(m, file) for m in metrics]
+    seen = set()
+    for mt in out:
+        if mt.text in seen:
+            raise ModelError(f"metric {mt.text!r} is listed twice", file=file, where="[study.simulate] metrics")
+        seen.add(mt.text)
     return out
 
 
