@@ -75,7 +75,7 @@ name = "tiny_td"
 [parameters]
 k1 = "1000 N*m/rad"
 J1 = "0.01 kg*m^2"
-g = "10 N*m/rad"          # a second spring, and the growth rate [1/s] of the drive torque
+g = "10 1/s"              # the growth rate of the drive torque: bound to no component parameter (SPEC 10)
 
 [components.ground]
 type = "rotational.Fixed"
@@ -85,7 +85,7 @@ k = "k1"
 d = 0.5
 [components.s2]
 type = "rotational.Spring"
-k = "g"
+k = "10 N*m/rad"
 [components.m1]
 type = "rotational.Inertia"
 J = "J1"

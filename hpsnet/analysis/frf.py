@@ -294,16 +294,10 @@ def _output_row(mi, output, cn, col, sub, sc_signals):
     V = {n: sp.Symbol(f"__V{j}") for j, n in enumerate(unknowns)}
     mech = [n for n in mi.nodes if mi.node_kind[n].mechanical]
     dofs = [u for u, k in zip(cn.unknowns, cn.kinds) if k == "mech"]
-    ns = {}
-    for name, p in col.psym.items():
-        ns[name] = sp.Float(sub[p])
-    for c, pvs in mi.params.items():
-        for pname, pv in pvs.items():
-            key = f"{c}.{pname}"
-            if pv.symbol is not None:
-                ns.setdefault(key, sp.Float(mi.symbols[pv.symbol]))
-            elif pv.constant is not None:
-                ns.setdefault(key, sp.Float(pv.constant))
+    from hpsnet.model.names import ParameterNames
+
+    values = {p: sp.Float(sub[p]) for p in col.psym.values()}    # every parameter name, at its value
+    ns = {k: sp.sympify(v, strict=True).xreplace(values) for k, v in ParameterNames(mi, col.psym).as_dict().items()}
     node_x, node_v = {}, {}
     if mech and dofs:
         from hpsnet.assembly.mechanics import assemble

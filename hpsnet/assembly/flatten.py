@@ -30,7 +30,6 @@ from typing import Any
 
 from hpsnet.model.component import Equations
 from hpsnet.core.errors import ModelError
-from hpsnet.core.expr import parse as parse_expression
 
 CONTEXTS = ("time", "linear", "freq")
 
@@ -54,7 +53,7 @@ class Flat:
     s: Any
     psym: dict             # parameter name -> Symbol
     node_syms: dict        # node id -> (x, v, a)
-    allowed: dict          # names an expression of a source may use: parameters and t
+    allowed: Any           # names an expression of a source may use: t and the parameters (hpsnet.model.names.ParameterNames)
     _contexts: dict = field(default_factory=dict, repr=False)
     _memo: dict = field(default_factory=dict, repr=False)
 
@@ -123,28 +122,29 @@ def flatten(model) -> Flat:
         return fl
     import sympy as sp
 
+    from hpsnet.model.names import ParameterNames
+
     t = sp.Symbol("t")
     psym = {name: sp.Symbol(name) for name in model.symbols}
-    allowed = dict(psym)
-    allowed["t"] = t
+    allowed = ParameterNames(model, psym, t)
     node_syms = {nid: (sp.Symbol(nid), sp.Symbol(nid + "'"), sp.Symbol(nid + "''")) for nid in model.nodes}
     fl = Flat(model, t, sp.Symbol("s"), psym, node_syms, allowed)
     model._flat = fl
     return fl
 
 
-def bind_parameters(model, cname: str, psym: dict, allowed: dict) -> None:
+def bind_parameters(model, cname: str, psym: dict, allowed) -> None:
     """Bind a component's parameters to sympy values for its ``equations``: a symbol (given in
-    the file), a number (a default), a parsed expression of t (sources), or a lookup table's
-    callable (:mod:`hpsnet.model.table_functions`)."""
+    the file), a number (a default), a parsed expression of t (sources; ``allowed`` is the model's
+    :class:`hpsnet.model.names.ParameterNames`), or a lookup table's callable
+    (:mod:`hpsnet.model.table_functions`)."""
     import sympy as sp
 
     comp = model.components[cname]
     for pname, pv in model.params[cname].items():
-        where = f"component {cname!r} ({comp.type_name()}): parameter {pname!r}"
         if pv.expr is not None:
             try:
-                val = parse_expression(pv.expr, allowed, where=where, file=model.file)
+                val = allowed.parameter(cname, pname)
             except ModelError as exc:
                 raise exc.located(file=model.file)
         elif getattr(pv, "table", None) is not None:

@@ -7,6 +7,7 @@ import argparse
 import re
 import sys
 
+from .check import cmd_check
 from .freq import register as register_frequency_commands
 from .interop import register as register_interop_commands
 from .study import register as register_study_commands
@@ -272,45 +273,6 @@ def cmd_components(args) -> int:
     return 0
 
 
-def cmd_check(args) -> int:
-    """Validate any network: the mechanical DOFs if it has mechanical nodes; if it has hydraulic
-    nodes, the structure (every node has a path to a pressure reference), the operating point at the
-    model's operating inputs and the small-signal network the frequency-domain commands use."""
-    from hpsnet.model.model import load
-
-    model = load(args.file)
-    mech = [n for n in model.nodes if model.node_kind[n].mechanical]
-    hyd = [n for n in model.nodes if not model.node_kind[n].mechanical]
-    out = {"file": str(args.file), "model": model.name, "ok": True, "parameters": len(model.symbols),
-           "dofs": [], "condensed": [], "hydraulic_nodes": hyd}
-    if mech:
-        from hpsnet.assembly.system import mechanical
-
-        cm = mechanical(model, use_cache=not args.no_cache)
-        out["dofs"], out["condensed"] = list(cm.dofs), list(cm.condensed)
-    if hyd:
-        from hpsnet.assembly.characteristic import default_inputs
-        from hpsnet.assembly.frequency import network
-
-        cn = network(model, "coupled", default_inputs(model), use_cache=not args.no_cache)
-        out["unknowns"] = list(cn.unknowns)
-        out["operating_inputs"] = {k: float(v) for k, v in cn.op.inputs.items()}
-        out["operating_point"] = {k: float(v) for k, v in cn.op.as_dict().items() if k in hyd}
-    if args.json:
-        dump_json(out)
-        return 0
-    n = len(out["dofs"])
-    text = (f"{n} DOFs ({', '.join(out['dofs'])})" if n else "no mechanical DOFs") + f", {out['parameters']} parameters"
-    if out["condensed"]:
-        text += f"; condensed massless nodes: {', '.join(out['condensed'])}"
-    if hyd:
-        inp = ", ".join(f"{k} = {v:g}" for k, v in out["operating_inputs"].items())
-        text += (f"; {len(hyd)} hydraulic nodes, {len(out['unknowns'])} small-signal unknowns, operating point solved"
-                 + (f" at {inp} (SI)" if inp else ""))
-    print(f"{args.file}: OK -- {text}")
-    return 0
-
-
 def cmd_bench(args) -> int:
     from .bench import run
 
@@ -341,7 +303,9 @@ def _core_parser():
         p.set_defaults(fn=fn)
         return p
 
-    add("check", cmd_check, "validate a model file: its DOFs and, with hydraulics, its operating point and network")
+    p = add("check", cmd_check, "validate a model file: everything any command reads from it -- components, tables, "
+            "scenarios, signals, reductions -- its DOFs and, with hydraulics, its operating point and network")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     add("matrices", cmd_matrices, "mass, damping and stiffness matrices at the file's parameter values (SI)")
     p = add("modal", cmd_modal, "natural frequencies, damping ratios, mode shapes, energy fractions")
     p.add_argument("--plot", metavar="PATH.png", help="draw the mode shapes (with --at: the frequencies against the DOF)")

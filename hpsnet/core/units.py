@@ -109,3 +109,26 @@ def to_si(value, unit: str, *, what: str) -> float:
     except Exception as exc:  # overflow in a conversion, a complex magnitude, ...
         raise ModelError(f"cannot read {value!r} as a quantity ({exc})", where=what) from None
     return check_finite(out, what=what, text=value)
+
+
+def quantity_si(value, *, what: str) -> tuple[float, str]:
+    """``(SI magnitude, unit)`` of a value whose unit is its own (a ``[parameters]`` entry no component
+    binds): a bare number is SI with no known unit (``""``); a quantity string is converted to SI base
+    units -- the unit returned is the text's own when it is coherent SI (``"2 N*m"`` -> ``(2.0, "N * m")``),
+    else the base units (``"1200 rpm"`` -> ``(125.66..., "rad / s")``).  Errors as :func:`to_si`."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise ModelError(f"expected a quantity (a string with a unit) or a number (SI), got {type(value).__name__} "
+                         f"{value!r}"[:200], where=what)
+    if not isinstance(value, str):
+        return to_si(value, "", what=what), ""
+    check_quantity_text(value, what=what)
+    ureg = registry()
+    try:
+        q = ureg.Quantity(value.strip())
+        unit = "" if not isinstance(q, ureg.Quantity) else f"{q.units:~}"
+        base = unit_quantity(unit).to_base_units() if unit else None
+    except Exception as exc:  # pint raises a variety of errors on garbage
+        raise ModelError(f"cannot read {value!r} as a quantity ({exc})", where=what) from None
+    if base is not None and base.magnitude != 1.0:
+        unit = f"{base.units:~}"
+    return to_si(value, unit, what=what), unit

@@ -51,14 +51,14 @@ def build_parts(raw: dict, fname: str, digest: str) -> dict[str, Any]:
     params: dict[str, dict[str, ParamValue]] = {}
     for cname, table in comps_raw.items():
         components[cname], params[cname] = component(cname, table, libraries, store, fname)
-    free_parameters(store)
+    free = free_parameters(store)
     nodes, node_kind, port_node, edges = connect(raw.get("connections", []), components)
     scen = raw.get("scenarios", {})
     return dict(file=fname, name=str(meta.get("name", Path(fname).stem)), description=str(meta.get("description", "")),
                 components=components, params=params, symbols=store.symbols, symbol_units=store.symbol_units,
                 nodes=nodes, node_kind=node_kind, port_node=port_node, edges=edges, raw=raw, digest=digest,
                 libraries=libraries, scenarios=scen if isinstance(scen, dict) else {}, fluid=raw.get("fluid", {}),
-                tables=store.tables)
+                tables=store.tables, free=free)
 
 
 # =========================================================================== sections
@@ -194,11 +194,11 @@ def _bind(cname: str, pname: str, spec, given: dict, store: Store, where: str, f
 
 def _fluid_value(pname: str, spec, store: Store, where: str) -> ParamValue:
     """A fluid property the component omits: the model's ``[fluid]`` table supplies it."""
-    fsym = f"fluid.{spec.fluid}"
     fwhere = f"[fluid] {spec.fluid!r} (used by {where}, parameter {pname!r})"
     fval = store.fluid_raw[spec.fluid]
     if isinstance(fval, str) and IDENT.match(fval.strip()) and fval.strip() in store.mparams_raw:
-        fval = store.mparams_raw[fval.strip()]
+        return _symbol_value(fval, spec, None, store, where, fwhere)     # the [parameters] entry is the symbol
+    fsym = f"fluid.{spec.fluid}"
     value = to_si(fval, spec.unit, what=fwhere)
     _check_bounds(value, spec, fwhere)
     store.symbols[fsym] = value
@@ -217,7 +217,7 @@ def _default(pname: str, spec, where: str) -> ParamValue:
     return ParamValue(None, constant=float(spec.default))
 
 
-def _symbol_value(val, spec, literal: str, store: Store, where: str, pwhere: str) -> ParamValue:
+def _symbol_value(val, spec, literal: str | None, store: Store, where: str, pwhere: str) -> ParamValue:
     """A parameter given as the name of a ``[parameters]`` entry (that symbol) or as a quantity
     (the symbol ``component.param``)."""
     mparams_raw = store.mparams_raw
@@ -259,13 +259,20 @@ def _looks_like_unit(s: str) -> bool:
         return False
 
 
-def free_parameters(store: Store) -> None:
-    """A plain-number ``[parameters]`` entry that no component binds is a symbol too (SI), so an
-    expression can name it (the FMU export's inputs: hpsnet.outputs.fmu)."""
+def free_parameters(store: Store) -> tuple[str, ...]:
+    """The ``[parameters]`` entries no component binds: each a symbol too, so that every expression
+    field can name it and a study can vary it (SPEC §10).  Its unit is its own: a quantity is
+    converted to SI base units (``"2 N*m"``: 2, a torque); a bare number is SI with no known unit
+    (dimensional analysis leaves it free).  Returns their names."""
+    from hpsnet.core.units import quantity_si
+
+    free = []
     for pname, pval in store.mparams_raw.items():
-        if pname not in store.symbols and isinstance(pval, (int, float)) and not isinstance(pval, bool):
-            store.symbols[pname] = float(pval)
-            store.symbol_units[pname] = ""
+        if pname in store.symbols:
+            continue
+        store.symbols[pname], store.symbol_units[pname] = quantity_si(pval, what=f"[parameters] {pname!r}")
+        free.append(pname)
+    return tuple(free)
 
 
 # =========================================================================== connections -> nodes

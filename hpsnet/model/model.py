@@ -27,6 +27,7 @@ from .component import Component
 from .modelfile import read_text, resolve_extends
 from .reductions import reduced  # noqa: F401  (re-exported: hpsnet.model.model.reduced)
 from .tableargs import table_file_texts
+from .validate import check_set_expressions, validate_file, validate_model
 from .values import ComponentValues, ParamValue  # noqa: F401  (re-exported)
 
 
@@ -51,6 +52,10 @@ class Model:
     #: the lookup tables the file gives (:class:`hpsnet.core.tables.Table`), by ``component.param``;
     #: their content is part of ``digest``
     tables: dict[str, Any] = field(default_factory=dict)
+    #: the ``[parameters]`` entries no component binds (symbols too: expressions may name them, a study vary them)
+    free: tuple[str, ...] = ()
+    #: what :func:`hpsnet.model.validate.validate_file` validated (a loaded file: its scenarios, reductions, signals)
+    checked: dict[str, Any] = field(default_factory=dict)
     #: the flattened equations (:func:`hpsnet.assembly.flatten.flatten`), built on first use
     _flat: Any = field(default=None, repr=False, compare=False)
 
@@ -117,11 +122,11 @@ class Model:
             return hit
         m = _build_variant(self, raw, digest, set, origin)
         if expressions:
-            from hpsnet.core.expr import parse as parse_expression
-
-            allowed = _expression_names(m)
-            for key, text in expressions:
-                parse_expression(text, allowed, where=f"{origin} set {key!r}", file=self.file)
+            check_set_expressions(m, expressions, origin)
+        try:
+            validate_model(m)
+        except ModelError as exc:
+            raise ModelError(exc.message, file=self.file, where=f"{origin} ({exc.where})" if exc.where else origin) from None
         cache.put(k, "model", m)
         return m
 
@@ -180,7 +185,7 @@ def _variant_digest(model: Model, set: dict, replace: dict) -> str:
 def _build_variant(model: Model, raw: dict, digest: str, set: dict, origin: str) -> Model:
     """The variant's model; an error is located at the ``set`` key it comes from, when one does."""
     try:
-        return build_model(raw, model.file, digest)
+        return Model(**build_parts(raw, model.file, digest))
     except ModelError as exc:
         hit = [k for k in set if _names_key(model, exc.where or "", k)]
         where = f"{origin} set {hit[0]!r}" if len(hit) == 1 else origin
@@ -201,10 +206,18 @@ def load(path: str | Path, *, text: str | None = None) -> Model:
     raw, texts = resolve_extends(path, text)
     texts = texts + table_file_texts(raw.get("components"), path.parent)
     digest = hashlib.sha256("\n\0\n".join(texts).encode("utf-8")).hexdigest()
+    k = cache.key_for_digest(digest, _libraries(raw))
+    hit = cache.get(k, "model")
+    if isinstance(hit, Model):          # validated when it was built
+        hit.file = fname
+        return hit
     try:
-        return cached_build(raw, fname, digest, _libraries(raw))
+        m = build_model(raw, fname, digest)
+        m.checked = validate_file(m)
     except ModelError as exc:
         raise exc.located(file=fname)
+    cache.put(k, "model", m)
+    return m
 
 
 def as_model(path_or_model) -> "Model":
@@ -221,8 +234,11 @@ def _libraries(raw) -> tuple[str, ...]:
 
 
 def build_model(raw: dict, fname: str, digest: str) -> Model:
-    """The :class:`Model` of the tables ``raw`` (every check of :mod:`hpsnet.model.build`)."""
-    return Model(**build_parts(raw, fname, digest))
+    """The :class:`Model` of the tables ``raw`` (every check of :mod:`hpsnet.model.build`, and its
+    sources' expressions: :func:`hpsnet.model.validate.validate_model`)."""
+    m = Model(**build_parts(raw, fname, digest))
+    validate_model(m)
+    return m
 
 
 def cached_build(raw: dict, fname: str, digest: str, libraries: tuple[str, ...]) -> "Model":
@@ -246,11 +262,3 @@ def _names_key(model: "Model", where: str, key: str) -> bool:
         return f"component {c!r}" in where and f"parameter {p!r}" in where or f"[fluid] {p!r}" in where
     users = [(c, p) for c, pvs in model.params.items() for p, pv in pvs.items() if pv.symbol == key]
     return f"{key!r}" in where or any(f"component {c!r}" in where and f"parameter {p!r}" in where for c, p in users)
-
-
-def _expression_names(model: "Model") -> dict:
-    import sympy as sp
-
-    names = {n: sp.Symbol(n) for n in model.symbols}
-    names["t"] = sp.Symbol("t")
-    return names

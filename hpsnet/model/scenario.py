@@ -61,6 +61,12 @@ def model_signals(raw) -> dict:
     return out
 
 
+def scenario_model(model, sc: Scenario):
+    """The model as the scenario runs it: its ``set`` and ``replace`` applied by
+    :meth:`hpsnet.model.model.Model.variant`, validated exactly as the file is."""
+    return model.variant(set=sc.set, replace=sc.replace, origin=f"[scenarios.{sc.name}]")
+
+
 def scenario_names(raw) -> list[str]:
     """The names of the ``[scenarios.NAME]`` tables of a raw model dict."""
     sc = raw.get("scenarios", {})

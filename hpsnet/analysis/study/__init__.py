@@ -32,8 +32,9 @@ The study file (a contract)
     #           growth_window = [T0, T1] (s; default the second half of the run)
 
 Values are quantities in the parameter's dimension or bare SI numbers.  A name is a model
-symbol: a ``[parameters]`` name, or ``component.param`` for a literal (``component.param`` of a
-parameter bound to a ``[parameters]`` name is that name).  Metrics (simulate): ``shudder`` (or
+symbol: a ``[parameters]`` name (bound to a component parameter or not: a load amplitude only an
+expression uses can be varied), ``component.param`` for a literal (``component.param`` of a
+parameter bound to a ``[parameters]`` name is that name), or ``fluid.property``.  Metrics (simulate): ``shudder`` (or
 ``shudder:SIGNAL``) gives ``shudder_detected`` (1/0), ``shudder_frequency_hz``, ``shudder_growth``,
 ``shudder_onset_s``; ``onset:SIGNAL`` gives ``SIGNAL_onset_s``, ``SIGNAL_reach_s``, ``SIGNAL_peak``,
 ``SIGNAL_start``, ``SIGNAL_frequency_hz``, ``SIGNAL_level`` (:func:`hpsnet.analysis.postprocess.oscillation_onset`

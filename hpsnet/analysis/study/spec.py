@@ -358,34 +358,35 @@ def _metrics(sm: dict, file: str) -> list[Metric]:
 
 
 def resolve_names(study: Study, model) -> None:
-    """Fill in each entry's model symbol; unknown names are errors (with a suggestion)."""
-    params = list((model.raw.get("parameters") or {}).keys())
+    """Fill in each entry's model symbol: a ``[parameters]`` name (bound by a component or not), a
+    literal ``component.param``, a ``component.param`` bound to a ``[parameters]`` name or to the
+    ``[fluid]`` table (that symbol), or ``fluid.property``.  Unknown names are errors whose list of
+    valid names holds only names a study can vary."""
     seen = {}
     for v in study.vary:
         where = f"[study.vary] {v.name}"
-        if "." not in v.name:
-            if v.name not in model.symbols:
-                raise study.error(f"unknown parameter {v.name!r}{suggest(v.name, list(model.symbols))}; vary a [parameters] name "
-                                  f"({', '.join(params) or 'the model has none'}) or component.param", where=where)
-            sym = v.name
-        else:
-            cname, _, pname = v.name.partition(".")
-            if v.name in model.symbols:
-                sym = v.name
-            elif cname in model.components:
-                pv = model.params.get(cname, {}).get(pname)
-                comp = model.components[cname]
-                if pv is None:
-                    raise study.error(f"component {cname!r} ({comp.type_name()}) has no parameter {pname!r}"
-                                      f"{suggest(pname, model.params.get(cname, {}))}", where=where)
-                if pv.symbol is None:
-                    what = "an expression of t" if pv.expr is not None else "a default the file does not give"
-                    raise study.error(f"{v.name} is {what}, not a parameter of the model file; give it in the file to vary it",
-                                      where=where)
-                sym = pv.symbol
-            else:
-                raise study.error(f"unknown parameter {v.name!r}{suggest(v.name, list(model.symbols))}", where=where)
+        sym = v.name if v.name in model.symbols else _component_symbol(study, model, v.name, where)
         if sym in seen:
             raise study.error(f"{v.name!r} and {seen[sym]!r} are the same parameter ({sym})", where=where)
         seen[sym] = v.name
         v.symbol = sym
+
+
+def _component_symbol(study: Study, model, name: str, where: str) -> str:
+    """The symbol ``component.param`` is bound to (or an error saying why it cannot be varied)."""
+    cname, dot, pname = name.partition(".")
+    if dot and cname in model.components:
+        pv = model.params.get(cname, {}).get(pname)
+        comp = model.components[cname]
+        if pv is None:
+            raise study.error(f"component {cname!r} ({comp.type_name()}) has no parameter {pname!r}"
+                              f"{suggest(pname, model.params.get(cname, {}))}", where=where)
+        if pv.symbol is None:
+            what = ("an expression of t" if pv.expr is not None else "a lookup table" if pv.table is not None
+                    else "a default the file does not give")
+            raise study.error(f"{name} is {what}, not a parameter of the model file; give it in the file to vary it",
+                              where=where)
+        return pv.symbol
+    names = [n for n in model.symbols if "." not in n]
+    raise study.error(f"unknown parameter {name!r}{suggest(name, list(model.symbols))}; vary a [parameters] name "
+                      f"({', '.join(names) or 'the model has none'}), component.param or fluid.property", where=where)

@@ -33,7 +33,8 @@ from hpsnet.core.errors import ModelError
 from hpsnet.core.names import suggest
 from .derive import TimeSymbolic, derive, drop_delta
 from .problem import Problem
-from .scenario import Scenario, read_scenario
+from .scenario import Scenario, read_scenario, scenario_model  # noqa: F401  (scenario_model: re-exported)
+from .validate import check_plot, output_expressions
 
 
 def _sparse_entries(rows_exprs, syms):
@@ -173,19 +174,7 @@ def compile_time(model, sc: Scenario, ts: TimeSymbolic | None = None) -> Compile
         src["td_g"] = generate("td_g", allv, [sp.Matrix([[e] for e in ts.g]), col(gz)], scalar=True)
     if a_diag and not na:
         _fast_kernels(ts, A_e, by, src, patterns)
-    names = sc.outputs if sc.outputs is not None else ts.columns
-    exprs = []
-    for nme in names:
-        if nme not in ts.namespace:
-            raise ModelError(f"unknown signal {nme!r}{suggest(nme, ts.namespace)}; signals: {', '.join(ts.columns)}",
-                             file=model.file, where=f"[scenarios.{sc.name}] outputs")
-        exprs.append(ts.namespace[nme])
-    known = set(ts.params) | set(ts.y) | set(ts.z) | {ts.t}
-    for nme, e in zip(names, exprs):
-        extra = sp.sympify(e, strict=True).free_symbols - known
-        if extra:
-            raise ModelError(f"signal {nme!r} depends on {', '.join(sorted(str(x) for x in extra))}, which is not a state "
-                             "(a time derivative or an eliminated quantity)", file=model.file, where=f"signal {nme!r}")
+    names, exprs = output_expressions(ts, sc, model.file)
     # vectorised over samples: every argument row is an array of samples; t the vectorised extra argument
     src["td_out"] = _generate_outputs("td_out", list(ts.params) + list(ts.y) + list(ts.z), exprs, ts.t)
     ct = CompiledTime(
@@ -269,12 +258,6 @@ def _generate_outputs(name, syms, exprs, t):
     return src
 
 
-def scenario_model(model, sc: Scenario):
-    """The model as the scenario runs it: its ``set`` and ``replace`` applied by
-    :meth:`hpsnet.model.model.Model.variant`, validated exactly as the file is."""
-    return model.variant(set=sc.set, replace=sc.replace, origin=f"[scenarios.{sc.name}]")
-
-
 def compiled(path_or_model, scenario: str | None, *, t_end: float | None = None, use_cache: bool = True) -> CompiledTime:
     """The compiled time-domain system of a model (a loaded Model or a file path) under
     ``scenario`` (cached under the scenario model's digest)."""
@@ -287,4 +270,5 @@ def compiled(path_or_model, scenario: str | None, *, t_end: float | None = None,
     ct.file = model.file
     ct.scenario = sc
     ct.values = np.array([run.symbols[n] for n in ct.params], float)
+    check_plot(sc, ct.columns, model.file)          # the file's panels, whether this run draws them or not
     return ct

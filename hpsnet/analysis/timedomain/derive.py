@@ -280,16 +280,9 @@ def derive(model, sc: Scenario) -> TimeSymbolic:
 
     for z in list(outputs_only):
         outputs_only[z] = full(outputs_only[z])
-    ns = {}
-    for name, p in psym.items():
-        ns[name] = p
-    for cname, pvs in model.params.items():
-        for pname, pv in pvs.items():
-            key = f"{cname}.{pname}"
-            if pv.symbol is not None:
-                ns.setdefault(key, psym[pv.symbol])
-            elif pv.constant is not None:
-                ns.setdefault(key, sp.Float(pv.constant))
+    # every parameter name (hpsnet.model.names: [parameters], component.param, a source's expression)
+    ns = fl.allowed.as_dict()
+    ns.pop("t", None)
     node_expr = {}
     for n in mech:
         node_expr[n] = node_x[n]

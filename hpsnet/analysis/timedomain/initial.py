@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hpsnet.core.errors import ModelError
-from hpsnet.core.names import suggest
+from .validate import check_initial
 
 if TYPE_CHECKING:
     from .compile import CompiledTime
@@ -57,10 +57,8 @@ def initial_state(prob: Problem, sc: Scenario) -> np.ndarray:
     n = len(ct.states)
     y0 = np.zeros(n)
     ns = {nm: i for i, nm in enumerate(ct.states)}
+    check_initial(sc, ct.states, ct.file)
     for k, v in sc.initial.items():
-        if k not in ns:
-            raise ModelError(f"unknown state {k!r}{suggest(k, ns)}; states: {', '.join(ct.states)}", file=ct.file,
-                             where=f"[scenarios.{sc.name}] initial")
         y0[ns[k]] = v
     hidx = np.arange(2 * ct.n_mech, n)
     prob.initial_report = None

@@ -24,9 +24,7 @@ from __future__ import annotations
 
 from hpsnet.core.errors import ModelError
 from hpsnet.core.expr import parse as parse_expression
-
-NAMES_HINT = ("names: t, parameters, DOFs (and NAME.v), ports (component.port), node ids, component variables, "
-              "reactions, earlier signals")
+from hpsnet.model.names import NAMES_HINT
 
 
 def parse_signal(text: str, namespace: dict, where: str):
