@@ -303,3 +303,16 @@ def test_no_message_lists_a_name_it_refuses(write_model, write_study, run_cli, t
         assert not _listed_after(msg, name), msg
     # the helper sees a name listed again (the issue's message)
     assert _listed_after("unknown parameter 'T0'; vary a [parameters] name (ka, kb, T0) or component.param", "T0")
+
+
+def test_a_fluid_value_naming_a_parameter_is_that_symbol(write_model, models_dir):
+    """[fluid] density = "rho": the users of the density bind the symbol rho (one symbol, so a study varying rho
+    varies the density), and rho is no free parameter."""
+    base = load(models_dir / "hps_hydraulic_demo.toml")
+    p = write_model(f'[model]\nextends = "{models_dir / "hps_hydraulic_demo.toml"}"\n[parameters]\nrho = "850 kg/m^3"\n'
+                    '[fluid]\ndensity = "rho"\n')
+    m = load(p)
+    users = [(c, n) for c, pvs in m.params.items() for n, pv in pvs.items() if pv.symbol == "rho"]
+    before = [(c, n) for c, pvs in base.params.items() for n, pv in pvs.items() if pv.symbol == "fluid.density"]
+    assert users == before and users
+    assert "rho" not in m.free and "fluid.density" not in m.symbols and m.symbols["rho"] == 850.0

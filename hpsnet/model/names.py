@@ -195,6 +195,7 @@ class SignalNames(Mapping):
     def __iter__(self):
         yield from self.params
         yield from (k for k in self.fixed if k not in self.params)
+        yield from (c for c in self.model.components if c not in self.fixed)    # the DOFs they may carry
 
     def __len__(self):
         return len(list(iter(self)))
