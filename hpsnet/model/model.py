@@ -97,7 +97,9 @@ class Model:
 
     def variant(self, set: dict | None = None, replace: dict | None = None, *, origin: str = "variant") -> "Model":
         """A new model: this one with parameter values set and components replaced, validated
-        exactly as the file is (the same loader, bounds and ``validate``).
+        exactly as the file is (the same loader, bounds, components' ``validate`` and sources'
+        expressions: :func:`hpsnet.model.validate.validate_model`; the file's scenarios were
+        validated when it was loaded).
 
         ``set``: ``{name: value}`` with ``name`` a ``[parameters]`` name, ``component.param`` or
         ``fluid.property``, and ``value`` a quantity string, a number (SI) or, for a source's

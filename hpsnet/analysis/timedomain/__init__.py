@@ -23,7 +23,11 @@ The parts, in the order a simulation uses them:
 * :mod:`~hpsnet.analysis.timedomain.result` -- the sampled :class:`Result`, its files and
   :class:`IntegrationError`;
 * :mod:`~hpsnet.analysis.timedomain.sweep` -- a scenario rerun over values of a parameter, the
-  ripple amplitude vs frequency (``hpsnet sweep-scenario``).
+  ripple amplitude vs frequency (``hpsnet sweep-scenario``);
+* :mod:`~hpsnet.analysis.timedomain.validate` -- the names of a scenario only the derivation decides
+  (outputs, plot panels, initial states), checked by ``hpsnet check`` for every scenario and by the
+  time-domain commands for theirs (the rest of a file is checked when it is loaded:
+  :mod:`hpsnet.model.validate`).
 
 The framework never names a component.
 

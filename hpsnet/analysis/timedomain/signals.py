@@ -3,8 +3,8 @@
 Derived signals: ``[analysis.signals]`` (model-wide) and
 ``[scenarios.NAME.signals]`` (per scenario, adding to / replacing the
 model-wide ones), ``name = "expression"``.  Names usable in an expression:
-``t``; model parameters (``K_B``) and component parameters
-(``cylinder.piston_area``); DOF names (``rack``, ``tyre_L.patch``) and their
+``t``; model parameters (``K_B``, bound to a component parameter or not) and component
+parameters (``cylinder.piston_area``, whatever they are bound to: :mod:`hpsnet.model.names`); DOF names (``rack``, ``tyre_L.patch``) and their
 velocities (``rack.v``); any port ``component.port`` (its node's angle,
 displacement or pressure; ``component.port.v`` for a mechanical velocity);
 hydraulic node ids; component variables (``tank.q``); reactions of
