@@ -3,8 +3,8 @@
 Derived signals: ``[analysis.signals]`` (model-wide) and
 ``[scenarios.NAME.signals]`` (per scenario, adding to / replacing the
 model-wide ones), ``name = "expression"``.  Names usable in an expression:
-``t``; model parameters (``K_B``) and component parameters
-(``cylinder.piston_area``); DOF names (``rack``, ``tyre_L.patch``) and their
+``t``; model parameters (``K_B``, bound to a component parameter or not) and component
+parameters (``cylinder.piston_area``, whatever they are bound to: :mod:`hpsnet.model.names`); DOF names (``rack``, ``tyre_L.patch``) and their
 velocities (``rack.v``); any port ``component.port`` (its node's angle,
 displacement or pressure; ``component.port.v`` for a mechanical velocity);
 hydraulic node ids; component variables (``tank.q``); reactions of
@@ -24,9 +24,7 @@ from __future__ import annotations
 
 from hpsnet.core.errors import ModelError
 from hpsnet.core.expr import parse as parse_expression
-
-NAMES_HINT = ("names: t, parameters, DOFs (and NAME.v), ports (component.port), node ids, component variables, "
-              "reactions, earlier signals")
+from hpsnet.model.names import NAMES_HINT
 
 
 def parse_signal(text: str, namespace: dict, where: str):
