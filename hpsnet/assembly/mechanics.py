@@ -103,6 +103,76 @@ def assemble(model: Model) -> MechanicalSystem:
 
 
 def _assemble(model: Model) -> MechanicalSystem:
+    """The pipeline from the flattened equations to the DOF matrices, stage by stage (module docstring)."""
+    ns = _node_space(model)
+    carrier = _inertia_carriers(model, ns)
+    red = _eliminate_constraints(model, ns, carrier)
+    Mu, Cu, Ku, Fu = _project(ns, red)
+    names, mass_idx, cond_idx = _coordinate_names(model, ns, carrier, red.free)
+    dof_order = sorted(mass_idx, key=lambda k: (ns.comp_order[carrier[ns.mech[red.free[k]]]], names[k]))
+    u, ud, udd = (_dof_column(names, dof_order, tick) for tick in ("", "'", "''"))
+    if cond_idx:
+        _check_condensable(model, red, Mu, Cu, Fu, red.T.T * ns.nonlin_q, names, cond_idx)
+        Mm, Cm, Kmm, Fm, Tfull = _condense(model, red, Mu, Cu, Ku, Fu, names, dof_order, cond_idx)
+    else:
+        Mm, Cm, Kmm = (X.extract(dof_order, dof_order) for X in (Mu, Cu, Ku))
+        Fm = Fu.extract(dof_order, [0])
+        Tfull = red.T * _selection(len(red.free), dof_order)
+    sub, xq = _node_substitution(ns, Tfull, red, u, ud, udd)
+    node_coords_exact, configuration = None, None
+    if red.explicit:
+        for k in cond_idx:
+            _check_condensed_exact(model, ns.mech[red.free[k]], ns.mech, ns.X, red.explicit, ns.flows, ns.node_syms)
+        node_coords_exact, configuration = _configuration(
+            model, ns.mech, ns.X, ns.V, ns.A, ns.t, ns.r, ns.Mq, ns.Cq, ns.Kq, red.explicit, red.offsets, list(u), xq,
+            Tfull * u + red.xp_static)
+    return MechanicalSystem(
+        model_name=model.name,
+        dofs=[s.name for s in u],
+        kinds=[model.node_kind[ns.mech[red.free[k]]].name for k in dof_order],
+        u=u, ud=ud, udd=udd,
+        M=Mm, C=Cm, K=Kmm, F=Fm,
+        params=[ns.psym[n] for n in model.symbols],
+        values=dict(model.symbols),
+        t=ns.t,
+        node_coords={n: xq[i] for i, n in enumerate(ns.mech)},
+        contributions=_contributions(ns, Tfull, sub, u),
+        nonlinear=Tfull.T * ns.nonlin_q.xreplace(sub),
+        condensed=[names[k] for k in cond_idx],
+        node_coords_exact=node_coords_exact,
+        configuration=configuration,
+    )
+
+
+# --------------------------------------------------------------------------- the stages of _assemble
+@dataclass
+class _NodeSpace:
+    """The mechanical node-space equations: node potentials X, V, A (one per mechanical node, in model
+    order), the balances r of the linear flows, M_q = ∂r/∂A, C_q = ∂r/∂V, K_q = ∂r/∂X at rest, the load
+    F_q = −r(0), the nonlinear (friction) flows, and the raw flows and constraints they came from."""
+
+    t: Any
+    psym: dict
+    node_syms: dict
+    flows: dict              # node -> [(component, expr, linear)]
+    constraints: list        # [(component, expr)]
+    mech: list               # mechanical node ids
+    X: Any
+    V: Any
+    A: Any
+    r: Any
+    Mq: Any
+    Cq: Any
+    Kq: Any
+    Fq: Any
+    nonlin_q: Any
+    comp_order: dict         # component -> its position in the file
+
+
+def _node_space(model: Model) -> _NodeSpace:
+    """The node balances of the mechanical subsystem alone, from the flattening step (:func:`collect`):
+    non-mechanical potentials (pressures) and component internal variables are set to zero -- the
+    hydraulic forces are external loads (thesis 4.2)."""
     import sympy as sp
 
     t, psym, node_syms, flows, constraints = collect(model)
@@ -113,69 +183,114 @@ def _assemble(model: Model) -> MechanicalSystem:
     V = sp.Matrix([node_syms[n][1] for n in mech])
     A = sp.Matrix([node_syms[n][2] for n in mech])
     zero = {s: 0 for s in list(X) + list(V) + list(A)}
-    # the mechanical subsystem alone: non-mechanical potentials (pressures) and component
-    # internal variables are set to zero -- the hydraulic forces are external loads (thesis 4.2)
     mech_set = set(X) | set(V) | set(A) | set(psym.values()) | {t}
     r = sp.Matrix([sum((e for (_, e, lin) in flows[n] if lin), sp.Integer(0)) for n in mech])
     others = {s: 0 for e in r for s in e.free_symbols if s not in mech_set}
     if others:
         r = r.xreplace(others)
-    Mq = jacobian(r, list(A)).xreplace(zero)
-    Cq = jacobian(r, list(V)).xreplace(zero)
-    Kq = jacobian(r, list(X)).xreplace(zero)
-    Fq = -r.xreplace(zero)
+    nonlin_q = sp.Matrix([sum((e for (_, e, lin) in flows[n] if not lin), sp.Integer(0)) for n in mech])
+    return _NodeSpace(t, psym, node_syms, flows, constraints, mech, X, V, A, r,
+                      Mq=jacobian(r, list(A)).xreplace(zero), Cq=jacobian(r, list(V)).xreplace(zero),
+                      Kq=jacobian(r, list(X)).xreplace(zero), Fq=-r.xreplace(zero), nonlin_q=nonlin_q,
+                      comp_order={c: i for i, c in enumerate(model.components)})
 
-    # which nodes carry inertia, and which component gives it
+
+def _inertia_carriers(model: Model, ns: _NodeSpace) -> dict[str, str]:
+    """{node: the component that gives it inertia} (the first linear flow in its acceleration)."""
+    import sympy as sp
+
     carrier: dict[str, str] = {}
-    for i, n in enumerate(mech):
-        if Mq[i, i] != 0:
-            for cname, e, lin in flows[n]:
-                if lin and sp.diff(e, node_syms[n][2]) != 0:
+    for i, n in enumerate(ns.mech):
+        if ns.Mq[i, i] != 0:
+            for cname, e, lin in ns.flows[n]:
+                if lin and sp.diff(e, ns.node_syms[n][2]) != 0:
                     carrier[n] = cname
                     break
     if not carrier:
         raise model.error("the model has no inertia or mass, hence no degree of freedom")
+    return carrier
 
-    # ideal constraints among mechanical nodes
-    cons = [(c, e) for (c, e) in constraints if e.free_symbols & set(X)]
-    for c, e in constraints:
-        if not (e.free_symbols & set(X)):
+
+@dataclass
+class _Reduction:
+    """The constraint elimination x = T·u + x_p(t): ``free`` the node indices kept as coordinates (their
+    order is the columns of T), ``xp`` the prescribed part (``xp_static`` with the prescribed motions'
+    offsets left free), ``xpd`` its time derivative, ``offsets`` / ``explicit`` the data of the
+    configuration-dependent constraints (empty when all are linear)."""
+
+    T: Any
+    xp: Any
+    xp_static: Any
+    xpd: Any
+    free: list
+    offsets: list
+    explicit: list
+
+
+def _eliminate_constraints(model: Model, ns: _NodeSpace, carrier: dict) -> _Reduction:
+    """Solve the ideal constraints among mechanical nodes for as many node coordinates as they fix:
+    configuration-dependent ones explicit in one node first (:func:`_explicit_eliminations`, ``carrier``
+    updated), then row reduction of the linear (or linearised) system with massless nodes pivoted first."""
+    cons = [(c, e) for (c, e) in ns.constraints if e.free_symbols & set(ns.X)]
+    for c, e in ns.constraints:
+        if not (e.free_symbols & set(ns.X)):
             raise model.error(f"a constraint of component {c!r} involves no mechanical node: {e}")
-    comp_order = {c: i for i, c in enumerate(model.components)}
     # configuration-dependent (nonlinear) constraints explicit in one node, a*x_j - f(others) = 0:
     # x_j = f/a is substituted first; their linearisation at x = 0 takes part in the linear path below
     # (node j pivoted first), and x_j = f(x(u))/a exactly replaces it in the node coordinates afterwards
     offsets: list = []
     explicit: list = []
-    if any(_is_nonlinear(e, X) for (_, e) in cons):
-        cons, offsets = _offset_prescribed(cons, t)
-        cons, explicit = _explicit_eliminations(model, cons, X, mech, carrier, t)
-    massless = [i for i, n in enumerate(mech) if n not in carrier]
-    massive = sorted((i for i, n in enumerate(mech) if n in carrier), key=lambda i: -comp_order[carrier[mech[i]]])
+    if any(_is_nonlinear(e, ns.X) for (_, e) in cons):
+        cons, offsets = _offset_prescribed(cons, ns.t)
+        cons, explicit = _explicit_eliminations(model, cons, ns.X, ns.mech, carrier, ns.t)
+    perm = _pivot_order(ns, carrier, explicit)
+    R, piv, pivots = _row_reduce(model, ns, cons, perm, explicit) if cons else (None, (), [])
+    free = sorted(i for i in perm if i not in pivots)
+    T, xp = _coordinate_map(len(ns.mech), free, perm, R, piv)
+    xp_static = xp
+    if offsets:          # the prescribed motions' offsets exist for the static configuration only (see _configuration)
+        xp = xp.xreplace({o: 0 for o in offsets})
+    return _Reduction(T, xp, xp_static, xp.diff(ns.t), free, offsets, explicit)
+
+
+def _pivot_order(ns: _NodeSpace, carrier: dict, explicit: list) -> list[int]:
+    """The column order of the row reduction: nodes eliminated by a configuration-dependent constraint,
+    then massless nodes, then nodes with inertia (the last component in the file first)."""
+    massless = [i for i, n in enumerate(ns.mech) if n not in carrier]
+    massive = sorted((i for i, n in enumerate(ns.mech) if n in carrier), key=lambda i: -ns.comp_order[carrier[ns.mech[i]]])
     perm = massless + massive
     if explicit:
         first = [j for (_, j, _) in explicit]
         perm = first + [i for i in perm if i not in first]
-    n_all = len(mech)
-    if cons:
-        G = jacobian([e for (_, e) in cons], list(X))
-        if any(g.free_symbols & (set(X) | set(V) | set(A)) for g in G):
-            raise model.error("nonlinear constraints are not supported in linear analysis")
-        g0 = sp.Matrix([-e.xreplace({s: 0 for s in X}) for (_, e) in cons])
-        aug = G[:, perm].row_join(g0)
-        # entries are parameter products (1, -N, -l): no simplification needed, and it is the slow part
-        R, piv = aug.rref(simplify=False, iszerofunc=lambda e: e == 0 if not e.is_number else bool(e.is_zero))
-        R = R.applyfunc(sp.cancel)
-        if len(perm) in piv:
-            raise model.error("the constraints (grounds, transformers, prescribed motions) contradict each other")
-        pivots = [perm[p] for p in piv]
-        if explicit and any(perm.index(j) not in piv for (_, j, _) in explicit):  # pragma: no cover - j is pivoted first
-            raise model.error("internal: a node eliminated by a configuration-dependent constraint is no pivot")
-    else:
-        R, piv, pivots = None, (), []
-    free = [i for i in perm if i not in pivots]
-    free.sort()
-    # x = T u + xp
+    return perm
+
+
+def _row_reduce(model: Model, ns: _NodeSpace, cons: list, perm: list, explicit: list):
+    """Reduced row echelon form of [G | g0] (G = ∂constraints/∂X, columns in ``perm`` order, g0 the
+    inhomogeneous part): ``(R, pivot columns, pivot node indices)``; contradictory constraints are an error."""
+    import sympy as sp
+
+    X = ns.X
+    G = jacobian([e for (_, e) in cons], list(X))
+    if any(g.free_symbols & (set(X) | set(ns.V) | set(ns.A)) for g in G):
+        raise model.error("nonlinear constraints are not supported in linear analysis")
+    g0 = sp.Matrix([-e.xreplace({s: 0 for s in X}) for (_, e) in cons])
+    aug = G[:, perm].row_join(g0)
+    # entries are parameter products (1, -N, -l): no simplification needed, and it is the slow part
+    R, piv = aug.rref(simplify=False, iszerofunc=lambda e: e == 0 if not e.is_number else bool(e.is_zero))
+    R = R.applyfunc(sp.cancel)
+    if len(perm) in piv:
+        raise model.error("the constraints (grounds, transformers, prescribed motions) contradict each other")
+    pivots = [perm[p] for p in piv]
+    if explicit and any(perm.index(j) not in piv for (_, j, _) in explicit):  # pragma: no cover - j is pivoted first
+        raise model.error("internal: a node eliminated by a configuration-dependent constraint is no pivot")
+    return R, piv, pivots
+
+
+def _coordinate_map(n_all: int, free: list, perm: list, R, piv):
+    """(T, x_p) of x = T·u + x_p: a free node is its own coordinate, a pivot node follows from its row of R."""
+    import sympy as sp
+
     T = sp.zeros(n_all, len(free))
     xp = sp.zeros(n_all, 1)
     for k, i in enumerate(free):
@@ -187,21 +302,23 @@ def _assemble(model: Model) -> MechanicalSystem:
             if coef != 0:
                 T[i, k] = -coef
         xp[i] = R[row, len(perm)]
-    xp_static = xp
-    if offsets:          # the prescribed motions' offsets exist for the static configuration only (see _configuration)
-        xp = xp.xreplace({o: 0 for o in offsets})
+    return T, xp
 
-    Mu = T.T * Mq * T
-    Cu = T.T * Cq * T
-    Ku = T.T * Kq * T
-    xpd = xp.diff(t)
-    Fu = T.T * (Fq - Kq * xp - Cq * xpd - Mq * xpd.diff(t))
 
-    # DOF names and the massless coordinates to condense
-    names = []
-    mass_idx, cond_idx = [], []
+def _project(ns: _NodeSpace, red: _Reduction):
+    """(M_u, C_u, K_u, F_u) on the free coordinates: Tᵀ(·)T, and the load with the prescribed motion's
+    reactions F_u = Tᵀ(F_q − K_q x_p − C_q ẋ_p − M_q ẍ_p) (d'Alembert)."""
+    T, xp, xpd = red.T, red.xp, red.xpd
+    Fu = T.T * (ns.Fq - ns.Kq * xp - ns.Cq * xpd - ns.Mq * xpd.diff(ns.t))
+    return T.T * ns.Mq * T, T.T * ns.Cq * T, T.T * ns.Kq * T, Fu
+
+
+def _coordinate_names(model: Model, ns: _NodeSpace, carrier: dict, free: list):
+    """(names, indices with inertia, massless indices to condense) of the free coordinates: a coordinate
+    is named after the inertia/mass on its node (``component.internal`` for an internal node), else the node."""
+    names, mass_idx, cond_idx = [], [], []
     for k, i in enumerate(free):
-        n = mech[i]
+        n = ns.mech[i]
         if n in carrier:
             cname = carrier[n]
             comp = model.components[cname]
@@ -213,104 +330,100 @@ def _assemble(model: Model) -> MechanicalSystem:
             cond_idx.append(k)
     if not mass_idx:
         raise model.error("every inertia is fixed by constraints: the model has no degree of freedom")
-    nonlin_q = sp.Matrix([sum((e for (_, e, lin) in flows[n] if not lin), sp.Integer(0)) for n in mech])
+    return names, mass_idx, cond_idx
 
-    # express node coordinates in the DOF symbols
-    dof_order = sorted(mass_idx, key=lambda k: (comp_order[carrier[mech[free[k]]]], names[k]))
-    u = sp.Matrix([sp.Symbol(names[k]) for k in dof_order])
-    ud = sp.Matrix([sp.Symbol(names[k] + "'") for k in dof_order])
-    udd = sp.Matrix([sp.Symbol(names[k] + "''") for k in dof_order])
-    m_sel = dof_order
-    condensed_names = [names[k] for k in cond_idx]
-    if cond_idx:
-        s = cond_idx
-        for k in s:
-            if any(Mu[k, j] != 0 or Mu[j, k] != 0 for j in range(len(free))):
-                raise model.error(f"node {names[k]!r} has no inertia of its own but is coupled inertially", where=f"node {names[k]!r}")
-            if any(Cu[k, j] != 0 for j in range(len(free))):
-                raise model.error(
-                    f"node {names[k]!r} (ports {_ports_text(model, names[k])}) has no inertia but carries damping; "
-                    "hpsnet condenses massless nodes only when they carry stiffness alone -- add an Inertia/Mass there or remove the damper",
-                    where=f"node {names[k]!r}",
-                )
-            if Fu[k] != 0:
-                raise model.error(f"node {names[k]!r} (ports {_ports_text(model, names[k])}) has no inertia but carries a load; put the source on a node with inertia", where=f"node {names[k]!r}")
-        Tn = T.T * nonlin_q
-        for k in s:
-            if Tn[k] != 0:
-                raise model.error(f"node {names[k]!r} (ports {_ports_text(model, names[k])}) has no inertia but carries friction; add an Inertia/Mass there", where=f"node {names[k]!r}")
-        Kss = Ku.extract(s, s)
-        if Kss.det() == 0:
-            raise model.error(f"node(s) {', '.join(repr(names[k]) for k in s)} have no inertia and are held by no stiffness (floating)", where=f"node {names[s[0]]!r}")
-        Kms = Ku.extract(m_sel, s)
-        Ksm = Ku.extract(s, m_sel)
-        Kss_inv = Kss.inv()
-        Kmm = Ku.extract(m_sel, m_sel) - Kms * Kss_inv * Ksm
-        Mm = Mu.extract(m_sel, m_sel)
-        Cm = Cu.extract(m_sel, m_sel)
-        Fm = Fu.extract(m_sel, [0])
-        # u_s = -Kss^-1 Ksm u_m
-        Ts = sp.zeros(len(free), len(m_sel))
-        for a, k in enumerate(m_sel):
-            Ts[k, a] = 1
-        cond = -Kss_inv * Ksm
-        for a, k in enumerate(s):
-            for b in range(len(m_sel)):
-                Ts[k, b] = cond[a, b]
-        Tfull = T * Ts
-        Kmm = Kmm.applyfunc(sp.cancel)
-    else:
-        Mm, Cm, Kmm, Fm = Mu.extract(m_sel, m_sel), Cu.extract(m_sel, m_sel), Ku.extract(m_sel, m_sel), Fu.extract(m_sel, [0])
-        Ts = sp.zeros(len(free), len(m_sel))
-        for a, k in enumerate(m_sel):
-            Ts[k, a] = 1
-        Tfull = T * Ts
-    xq = Tfull * u + xp
-    vq = Tfull * ud + xpd
-    aq = Tfull * udd + xpd.diff(t)
+
+def _dof_column(names: list, dof_order: list, tick: str):
+    """The sympy column of DOF symbols (``tick``: "" for u, "'" for u̇, "''" for ü)."""
+    import sympy as sp
+
+    return sp.Matrix([sp.Symbol(names[k] + tick) for k in dof_order])
+
+
+def _selection(n_free: int, m_sel: list):
+    """The 0/1 matrix that takes the DOFs ``m_sel`` into the free coordinates."""
+    import sympy as sp
+
+    Ts = sp.zeros(n_free, len(m_sel))
+    for a, k in enumerate(m_sel):
+        Ts[k, a] = 1
+    return Ts
+
+
+def _check_condensable(model: Model, red: _Reduction, Mu, Cu, Fu, Tn, names: list, cond_idx: list) -> None:
+    """A massless coordinate may be condensed only when it carries stiffness alone: inertial coupling,
+    damping, a load or friction (``Tn`` = the projected nonlinear flows) on it is an error naming the node."""
+    n_free = len(red.free)
+    for k in cond_idx:
+        if any(Mu[k, j] != 0 or Mu[j, k] != 0 for j in range(n_free)):
+            raise model.error(f"node {names[k]!r} has no inertia of its own but is coupled inertially", where=f"node {names[k]!r}")
+        if any(Cu[k, j] != 0 for j in range(n_free)):
+            raise model.error(
+                f"node {names[k]!r} (ports {_ports_text(model, names[k])}) has no inertia but carries damping; "
+                "hpsnet condenses massless nodes only when they carry stiffness alone -- add an Inertia/Mass there or remove the damper",
+                where=f"node {names[k]!r}",
+            )
+        if Fu[k] != 0:
+            raise model.error(f"node {names[k]!r} (ports {_ports_text(model, names[k])}) has no inertia but carries a load; put the source on a node with inertia", where=f"node {names[k]!r}")
+    for k in cond_idx:
+        if Tn[k] != 0:
+            raise model.error(f"node {names[k]!r} (ports {_ports_text(model, names[k])}) has no inertia but carries friction; add an Inertia/Mass there", where=f"node {names[k]!r}")
+
+
+def _condense(model: Model, red: _Reduction, Mu, Cu, Ku, Fu, names: list, m_sel: list, s: list):
+    """Static condensation of the massless coordinates ``s`` (stiffness only, exact):
+    K = K_mm − K_ms K_ss⁻¹ K_sm and u_s = −K_ss⁻¹ K_sm u_m.  Returns (M, C, K, F, T_full) on the DOFs
+    ``m_sel``, T_full mapping the DOFs to every node coordinate."""
+    import sympy as sp
+
+    Kss = Ku.extract(s, s)
+    if Kss.det() == 0:
+        raise model.error(f"node(s) {', '.join(repr(names[k]) for k in s)} have no inertia and are held by no stiffness (floating)", where=f"node {names[s[0]]!r}")
+    Kms = Ku.extract(m_sel, s)
+    Ksm = Ku.extract(s, m_sel)
+    Kss_inv = Kss.inv()
+    Kmm = Ku.extract(m_sel, m_sel) - Kms * Kss_inv * Ksm
+    Mm = Mu.extract(m_sel, m_sel)
+    Cm = Cu.extract(m_sel, m_sel)
+    Fm = Fu.extract(m_sel, [0])
+    Ts = _selection(len(red.free), m_sel)
+    cond = -Kss_inv * Ksm
+    for a, k in enumerate(s):
+        for b in range(len(m_sel)):
+            Ts[k, b] = cond[a, b]
+    Tfull = red.T * Ts
+    return Mm, Cm, Kmm.applyfunc(sp.cancel), Fm, Tfull
+
+
+def _node_substitution(ns: _NodeSpace, Tfull, red: _Reduction, u, ud, udd):
+    """({node x, v, a symbol: its expression in the DOFs and t}, the node coordinates x_q = T_full·u + x_p)."""
+    xq = Tfull * u + red.xp
+    vq = Tfull * ud + red.xpd
+    aq = Tfull * udd + red.xpd.diff(ns.t)
     sub = {}
-    for i, n in enumerate(mech):
-        sub[node_syms[n][0]] = xq[i]
-        sub[node_syms[n][1]] = vq[i]
-        sub[node_syms[n][2]] = aq[i]
-    node_coords = {n: xq[i] for i, n in enumerate(mech)}
-    node_coords_exact, configuration = None, None
-    if explicit:
-        for k in cond_idx:
-            _check_condensed_exact(model, mech[free[k]], mech, X, explicit, flows, node_syms)
-        node_coords_exact, configuration = _configuration(
-            model, mech, X, V, A, t, r, Mq, Cq, Kq, explicit, offsets, list(u), xq, Tfull * u + xp_static)
+    for i, n in enumerate(ns.mech):
+        sub[ns.node_syms[n][0]] = xq[i]
+        sub[ns.node_syms[n][1]] = vq[i]
+        sub[ns.node_syms[n][2]] = aq[i]
+    return sub, xq
+
+
+def _contributions(ns: _NodeSpace, Tfull, sub: dict, u) -> dict[str, list]:
+    """{DOF: [(component, its projected flow expression)]}: each component's flows, in the DOFs."""
+    import sympy as sp
+
     contributions: dict[str, list] = {nm.name: [] for nm in u}
     per_comp: dict[str, Any] = {}
-    for i, n in enumerate(mech):
-        for cname, e, lin in flows[n]:
-            vec = per_comp.setdefault(cname, sp.zeros(n_all, 1))
+    for i, n in enumerate(ns.mech):
+        for cname, e, lin in ns.flows[n]:
+            vec = per_comp.setdefault(cname, sp.zeros(len(ns.mech), 1))
             vec[i] += e
     for cname, vec in per_comp.items():
         proj = Tfull.T * vec.xreplace(sub)
         for a, nm in enumerate(u):
             if proj[a] != 0:
                 contributions[nm.name].append((cname, proj[a]))
-    nonlinear = (Tfull.T * nonlin_q.xreplace(sub))
-    kinds = []
-    for k in dof_order:
-        kinds.append(model.node_kind[mech[free[k]]].name)
-    return MechanicalSystem(
-        model_name=model.name,
-        dofs=[s.name for s in u],
-        kinds=kinds,
-        u=u, ud=ud, udd=udd,
-        M=Mm, C=Cm, K=Kmm, F=Fm,
-        params=[psym[n] for n in model.symbols],
-        values=dict(model.symbols),
-        t=t,
-        node_coords=node_coords,
-        contributions=contributions,
-        nonlinear=nonlinear,
-        condensed=condensed_names,
-        node_coords_exact=node_coords_exact,
-        configuration=configuration,
-    )
+    return contributions
 
 
 def _ports_text(model: Model, nid: str) -> str:
