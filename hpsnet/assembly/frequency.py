@@ -60,141 +60,26 @@ def _op(sym):
 
 
 def assemble_network(model, col, prob, subsystem="coupled", exclude=(), eliminate=True) -> NetworkSymbolic:
-    """``exclude``: components left out entirely (their flows, residuals and variables) --
+    """The symbolic T(s) of ``model`` from its linearising-context equations ``col`` and steady problem ``prob``.
+
+    ``exclude``: components left out entirely (their flows, residuals and variables) --
     used to cut a sub-network at its terminals (the thesis form's pump-to-cylinder chain);
     ``eliminate=False`` keeps every row and unknown (a cut network is driven at its
     terminals, so the singleton eliminations, valid for the homogeneous problem, are not)."""
-    import sympy as sp
-
     exclude = set(exclude)
-
     if subsystem not in ("coupled", "hydraulic"):
         raise ModelError(f"unknown subsystem {subsystem!r}; use 'coupled' or 'hydraulic'", file=model.file)
-    s = col.s
-    hyd = prob.hyd_nodes
     mech = [n for n in model.nodes if model.node_kind[n].mechanical]
-
-    # ---- the mechanical side: DOFs and the projection x_node = Tm·U
-    if subsystem == "coupled" and mech:
-        from .mechanics import assemble
-        from .symbolic import jacobian
-
-        sysm = assemble(model)
-        U = list(sysm.u)
-        xq = sp.Matrix([sysm.node_coords[n] for n in mech])
-        Tm = jacobian(list(xq), U)
-        mech_rows = (sysm.M * s ** 2 + sysm.C * s + sysm.K)
-    else:
-        sysm, U, Tm, mech_rows = None, [], None, None
-    mech_index = {n: i for i, n in enumerate(mech)}
-
-    # ---- operating point substitution (linearisation point)
-    opsub = {col.t: 0}
-    inp = {v: v for v in prob.inputs.values()}
-    for n, (x, v, a) in col.node_syms.items():
-        opsub[v] = 0
-        opsub[a] = 0
-        if model.node_kind[n].mechanical:
-            opsub[x] = prob.mech_op.get(x, sp.Integer(0)).xreplace(inp) if x in prob.mech_op else sp.Integer(0)
-        else:
-            opsub[x] = _op(x)
-    for rec in col.time.values():
-        for var in rec.variables:
-            opsub[var] = _op(var)
-            opsub[sp.Symbol(var.name + "'")] = 0
-
-    # phasor unknowns: U, P (hydraulic node x symbols), variables
-    P = [col.node_syms[n][0] for n in hyd]
-    variables, freq_comps = [], set(col.freq)
-    for cname in model.components:
-        if cname in exclude:
-            continue
-        rec = col.freq[cname] if cname in freq_comps else col.time[cname]
-        variables.extend(rec.variables)
-    # mechanical phasor potential in terms of U
-    if Tm is not None:
-        Umat = sp.Matrix(U)
-        xphas = {col.node_syms[n][0]: (Tm[mech_index[n], :] * Umat)[0] for n in mech}
-    else:
-        xphas = {col.node_syms[n][0]: sp.Integer(0) for n in mech}
-
-    def linearise(e):
-        """Small-signal form of a time-domain expression, in phasors."""
-        e = strip_frozen_op(e, opsub)
-        out = sp.Integer(0)
-        for sym in e.free_symbols:
-            d = None
-            if sym in col_xsyms:
-                nid, k = col_xsyms[sym]
-                base = col.node_syms[nid][0]
-                phasor = xphas[base] if model.node_kind[nid].mechanical else base
-                d = sp.diff(e, sym).xreplace(opsub) * phasor * s ** k
-            elif sym in var_der:
-                d = sp.diff(e, sym).xreplace(opsub) * var_der[sym] * s
-            elif sym in var_set:
-                d = sp.diff(e, sym).xreplace(opsub) * sym
-            if d is not None:
-                out += d
-        return out
-
-    col_xsyms = {}
-    for nid, (x, v, a) in col.node_syms.items():
-        col_xsyms[x] = (nid, 0)
-        col_xsyms[v] = (nid, 1)
-        col_xsyms[a] = (nid, 2)
-    var_set, var_der = set(), {}
-    for rec in col.time.values():
-        for var in rec.variables:
-            var_set.add(var)
-            var_der[sp.Symbol(var.name + "'")] = var
-
-    def phasor_freq(e):
-        """A frequency() expression: replace mechanical potentials by their projection."""
-        return e.xreplace({x: xphas[x] for x in xphas})
-
-    hyd_bal = {n: sp.Integer(0) for n in hyd}
-    mech_force = sp.zeros(len(mech), 1)
-    residual_rows, residual_names = [], []
-    for cname, comp in model.components.items():
-        if cname in exclude:
-            continue
-        if cname in freq_comps:
-            rec = col.freq[cname]
-            for node, e, lin in rec.flows:
-                if node in hyd_bal:
-                    hyd_bal[node] += phasor_freq(e)
-                elif any(e.free_symbols):
-                    raise model.error("a component with frequency() may not write mechanical flows (not supported)", where=f"component {cname!r}")
-            for k, r in enumerate(rec.residuals):
-                residual_rows.append(phasor_freq(r))
-                residual_names.append(f"{cname}: frequency residual #{k + 1}")
-        else:
-            rec = col.time[cname]
-            for node, e, lin in rec.flows:
-                if not lin:
-                    continue
-                if node in hyd_bal:
-                    hyd_bal[node] += linearise(e)
-                elif Tm is not None:
-                    # only the coupling part: terms in hydraulic potentials / internal variables
-                    coup = e.xreplace({x: 0 for x in col_xsyms if model.node_kind[col_xsyms[x][0]].mechanical})
-                    if coup != 0:
-                        mech_force[mech_index[node]] += linearise(coup)
-            for k, r in enumerate(rec.residuals):
-                residual_rows.append(linearise(r))
-                residual_names.append(f"{cname}: residual #{k + 1}")
-
-    unknowns = list(U) + P + variables
-    kinds = ["mech"] * len(U) + ["hyd"] * len(P) + ["var"] * len(variables)
-    rows_expr = []
-    labels = []
-    if Tm is not None:
-        proj = Tm.T * mech_force
-        for i in range(len(U)):
-            rows_expr.append(proj[i])
-            labels.append(f"DOF {U[i].name}")
-    rows_expr += [hyd_bal[n] for n in hyd] + residual_rows
-    labels += [f"node {n}" for n in hyd] + residual_names
+    U, Tm, mech_rows = _mechanical_side(model, col.s, subsystem, mech)
+    lin = _Linearisation(model, col, prob, mech, U, Tm)
+    variables = _network_variables(model, col, exclude)
+    hyd_bal, mech_force, residual_rows, residual_names = _network_balances(model, col, prob, exclude, lin, mech, Tm)
+    unknowns = list(U) + [col.node_syms[n][0] for n in prob.hyd_nodes] + variables
+    kinds = ["mech"] * len(U) + ["hyd"] * len(prob.hyd_nodes) + ["var"] * len(variables)
+    rows_expr = list(Tm.T * mech_force) if Tm is not None else []
+    labels = [f"DOF {u.name}" for u in U]
+    rows_expr += [hyd_bal[n] for n in prob.hyd_nodes] + residual_rows
+    labels += [f"node {n}" for n in prob.hyd_nodes] + residual_names
     if len(rows_expr) != len(unknowns):
         raise model.error(f"the small-signal network has {len(rows_expr)} equations for {len(unknowns)} unknowns")
     from .symbolic import jacobian
@@ -203,14 +88,156 @@ def assemble_network(model, col, prob, subsystem="coupled", exclude=(), eliminat
     if Tm is not None:
         nU = len(U)
         T[:nU, :nU] = T[:nU, :nU] + mech_rows
-
     # ---- exact structural eliminations (singleton rows/columns with numeric constants)
     if eliminate:
         T, unknowns, kinds, labels = _eliminate_singletons(T, unknowns, kinds, labels)
     params = [col.psym[n] for n in model.symbols]
-    pset = set(params) | {s}
+    pset = set(params) | {col.s}
     op_syms = sorted({x for e in T for x in e.free_symbols if x not in pset}, key=lambda x: x.name)
-    return NetworkSymbolic(unknowns, labels, T, s, params, op_syms, kinds)
+    return NetworkSymbolic(unknowns, labels, T, col.s, params, op_syms, kinds)
+
+
+def _mechanical_side(model, s, subsystem, mech):
+    """(U, T_m, M s² + C s + K): the mechanical DOFs, the projection x_node = T_m·U of the mechanical
+    node potentials and the DOFs' dynamic stiffness -- ``([], None, None)`` for the hydraulic subsystem
+    (DOFs held fixed) or a model without mechanical nodes."""
+    import sympy as sp
+
+    if not (subsystem == "coupled" and mech):
+        return [], None, None
+    from .mechanics import assemble
+    from .symbolic import jacobian
+
+    sysm = assemble(model)
+    U = list(sysm.u)
+    xq = sp.Matrix([sysm.node_coords[n] for n in mech])
+    return U, jacobian(list(xq), U), (sysm.M * s ** 2 + sysm.C * s + sysm.K)
+
+
+def _network_variables(model, col, exclude) -> list:
+    """The components' internal unknowns, in file order (a component with ``frequency`` gives its own)."""
+    variables = []
+    for cname in model.components:
+        if cname in exclude:
+            continue
+        rec = col.freq[cname] if cname in col.freq else col.time[cname]
+        variables.extend(rec.variables)
+    return variables
+
+
+class _Linearisation:
+    """The small-signal forms of one network's expressions, in phasors.
+
+    ``opsub``: the operating point -- t = 0, every velocity, acceleration and variable derivative 0,
+    mechanical potentials at the values that realise the operating inputs, hydraulic potentials and
+    variables at their ``@op`` symbols; ``xphas``: each mechanical node potential's phasor in the DOFs
+    U (``T_m`` row · U; 0 when the DOFs are held fixed)."""
+
+    def __init__(self, model, col, prob, mech, U, Tm):
+        import sympy as sp
+
+        self.model, self.col, self.s = model, col, col.s
+        opsub = {col.t: 0}
+        inp = {v: v for v in prob.inputs.values()}
+        for n, (x, v, a) in col.node_syms.items():
+            opsub[v] = 0
+            opsub[a] = 0
+            if model.node_kind[n].mechanical:
+                opsub[x] = prob.mech_op.get(x, sp.Integer(0)).xreplace(inp) if x in prob.mech_op else sp.Integer(0)
+            else:
+                opsub[x] = _op(x)
+        for rec in col.time.values():
+            for var in rec.variables:
+                opsub[var] = _op(var)
+                opsub[sp.Symbol(var.name + "'")] = 0
+        self.opsub = opsub
+        mech_index = {n: i for i, n in enumerate(mech)}
+        if Tm is not None:
+            Umat = sp.Matrix(U)
+            self.xphas = {col.node_syms[n][0]: (Tm[mech_index[n], :] * Umat)[0] for n in mech}
+        else:
+            self.xphas = {col.node_syms[n][0]: sp.Integer(0) for n in mech}
+        self.xsyms = {}
+        for nid, (x, v, a) in col.node_syms.items():
+            self.xsyms[x] = (nid, 0)
+            self.xsyms[v] = (nid, 1)
+            self.xsyms[a] = (nid, 2)
+        self.var_set, self.var_der = set(), {}
+        for rec in col.time.values():
+            for var in rec.variables:
+                self.var_set.add(var)
+                self.var_der[sp.Symbol(var.name + "'")] = var
+
+    def small_signal(self, e):
+        """Small-signal form of a time-domain expression, in phasors: ∂/∂x, s·∂/∂v, s²·∂/∂a, ∂/∂var,
+        s·∂/∂var' at the operating point (``eq.frozen`` parts held there)."""
+        import sympy as sp
+
+        e = strip_frozen_op(e, self.opsub)
+        out = sp.Integer(0)
+        for sym in e.free_symbols:
+            d = None
+            if sym in self.xsyms:
+                nid, k = self.xsyms[sym]
+                base = self.col.node_syms[nid][0]
+                phasor = self.xphas[base] if self.model.node_kind[nid].mechanical else base
+                d = sp.diff(e, sym).xreplace(self.opsub) * phasor * self.s ** k
+            elif sym in self.var_der:
+                d = sp.diff(e, sym).xreplace(self.opsub) * self.var_der[sym] * self.s
+            elif sym in self.var_set:
+                d = sp.diff(e, sym).xreplace(self.opsub) * sym
+            if d is not None:
+                out += d
+        return out
+
+    def phasor(self, e):
+        """A frequency() expression: mechanical potentials replaced by their projection."""
+        return e.xreplace({x: self.xphas[x] for x in self.xphas})
+
+    def mechanical_part_zero(self, e):
+        """``e`` with every mechanical node symbol (x, v, a) set to 0: its coupling part."""
+        return e.xreplace({x: 0 for x in self.xsyms if self.model.node_kind[self.xsyms[x][0]].mechanical})
+
+
+def _network_balances(model, col, prob, exclude, lin: _Linearisation, mech, Tm):
+    """The small-signal rows, by component: ``(hydraulic node balances {node: expr}, the coupling forces
+    on the mechanical nodes (a column), component residual rows, their labels)``.  Flows marked
+    ``linear=False`` (friction) are left out; a mechanical flow contributes only its terms in hydraulic
+    potentials / internal variables (the rest is in M, C, K)."""
+    import sympy as sp
+
+    hyd_bal = {n: sp.Integer(0) for n in prob.hyd_nodes}
+    mech_index = {n: i for i, n in enumerate(mech)}
+    mech_force = sp.zeros(len(mech), 1)
+    residual_rows, residual_names = [], []
+    for cname in model.components:
+        if cname in exclude:
+            continue
+        if cname in col.freq:
+            rec = col.freq[cname]
+            for node, e, _lin in rec.flows:
+                if node in hyd_bal:
+                    hyd_bal[node] += lin.phasor(e)
+                elif any(e.free_symbols):
+                    raise model.error("a component with frequency() may not write mechanical flows (not supported)", where=f"component {cname!r}")
+            for k, r in enumerate(rec.residuals):
+                residual_rows.append(lin.phasor(r))
+                residual_names.append(f"{cname}: frequency residual #{k + 1}")
+            continue
+        rec = col.time[cname]
+        for node, e, linear in rec.flows:
+            if not linear:
+                continue
+            if node in hyd_bal:
+                hyd_bal[node] += lin.small_signal(e)
+            elif Tm is not None:
+                coup = lin.mechanical_part_zero(e)
+                if coup != 0:
+                    mech_force[mech_index[node]] += lin.small_signal(coup)
+        for k, r in enumerate(rec.residuals):
+            residual_rows.append(lin.small_signal(r))
+            residual_names.append(f"{cname}: residual #{k + 1}")
+    return hyd_bal, mech_force, residual_rows, residual_names
 
 
 def strip_frozen_op(e, opsub):
