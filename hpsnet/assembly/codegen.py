@@ -27,19 +27,39 @@ def generate(name: str, params: list, outputs: list, *, extra_args: tuple = (), 
     """
     import sympy as sp
 
-    if scalar:
-        from sympy.printing.pycode import PythonCodePrinter
+    printer = _scalar_printer() if scalar else _numpy_printer()
+    shapes, entries = _nonzero_entries(outputs, _arg_symbols(params, extra_args))
+    # plain CSE: the "basic" optimisations cost minutes on the hydraulic networks for little gain
+    repl, reduced = sp.cse([e[4] for e in entries], symbols=sp.numbered_symbols("_x"))
+    lines, lead = _function_head(name, len(params), extra_args, vectorised)
+    lines += [f"    {sym} = {printer.doprint(e)}" for sym, e in repl]
+    dtype = "numpy.complex128" if complex_out else "numpy.float64"
+    for oi, (shape, stacked) in enumerate(shapes):
+        lines.append(f"    _o{oi} = numpy.zeros(({lead}{', '.join(str(d) for d in shape)},), dtype={dtype})")
+    for (oi, li, i, j, _), e in zip(entries, reduced):
+        stacked = shapes[oi][1]
+        idx = (f"{li}, " if stacked else "") + f"{i}, {j}"
+        if vectorised is not None:
+            idx = "..., " + idx
+        lines.append(f"    _o{oi}[{idx}] = {printer.doprint(e)}")
+    lines.append("    return (" + ", ".join(f"_o{oi}" for oi in range(len(outputs))) + ",)")
+    return "\n".join(lines) + "\n"
 
-        printer = PythonCodePrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
-    else:
-        printer = _numpy_printer()
-    argnames = {}
-    for i, s in enumerate(params):
-        argnames[s] = sp.Symbol(f"_p{i}")
-    for j, s in enumerate(extra_args):
-        argnames[s] = sp.Symbol(f"_a{j}")
 
-    # flatten outputs into (output index, layer, i, j, expr) of non-zeros
+def _arg_symbols(params: list, extra_args: tuple) -> dict:
+    """{symbol: the generated code's name for it}: ``_p0, _p1, ...`` for ``params``, ``_a0, ...`` for ``extra_args``."""
+    import sympy as sp
+
+    argnames = {s: sp.Symbol(f"_p{i}") for i, s in enumerate(params)}
+    argnames.update({s: sp.Symbol(f"_a{j}") for j, s in enumerate(extra_args)})
+    return argnames
+
+
+def _nonzero_entries(outputs: list, argnames: dict):
+    """(shapes, entries) of :func:`generate`'s outputs: per output ``(shape, stacked)``, and every non-zero
+    entry as ``(output index, layer, i, j, expr in the argument names)``, row-major per layer."""
+    import sympy as sp
+
     shapes, entries = [], []
     for oi, out in enumerate(outputs):
         layers = out if isinstance(out, (list, tuple)) else [out]
@@ -52,30 +72,28 @@ def generate(name: str, params: list, outputs: list, *, extra_args: tuple = (), 
                     e = mat[i, j]
                     if e != 0:
                         entries.append((oi, li, i, j, sp.sympify(e).xreplace(argnames)))
-    # plain CSE: the "basic" optimisations cost minutes on the hydraulic networks for little gain
-    repl, reduced = sp.cse([e[4] for e in entries], symbols=sp.numbered_symbols("_x"))
-    dtype = "numpy.complex128" if complex_out else "numpy.float64"
+    return shapes, entries
+
+
+def _function_head(name: str, n_params: int, extra_args: tuple, vectorised: str | None):
+    """(the first lines of a generated function -- signature, parameter unpacking, the vectorised
+    argument's length --, the leading shape of its outputs: ``"_n, "`` when vectorised, else "")."""
     lines = [f"def {name}(p{''.join(', _a%d' % j for j in range(len(extra_args)))}):"]
-    if params:
-        lines.append("    " + ", ".join(f"_p{i}" for i in range(len(params))) + ", = p")
-    lead = ""
-    if vectorised is not None:
-        vi = [s.name for s in extra_args].index(vectorised)
-        lines.append(f"    _a{vi} = numpy.asarray(_a{vi})")
-        lines.append(f"    _n = _a{vi}.shape[0]")
-        lead = "_n, "
-    for sym, e in repl:
-        lines.append(f"    {sym} = {printer.doprint(e)}")
-    for oi, (shape, stacked) in enumerate(shapes):
-        lines.append(f"    _o{oi} = numpy.zeros(({lead}{', '.join(str(d) for d in shape)},), dtype={dtype})")
-    for (oi, li, i, j, _), e in zip(entries, reduced):
-        stacked = shapes[oi][1]
-        idx = (f"{li}, " if stacked else "") + f"{i}, {j}"
-        if vectorised is not None:
-            idx = "..., " + idx
-        lines.append(f"    _o{oi}[{idx}] = {printer.doprint(e)}")
-    lines.append("    return (" + ", ".join(f"_o{oi}" for oi in range(len(outputs))) + ",)")
-    return "\n".join(lines) + "\n"
+    if n_params:
+        lines.append("    " + ", ".join(f"_p{i}" for i in range(n_params)) + ", = p")
+    if vectorised is None:
+        return lines, ""
+    vi = [s.name for s in extra_args].index(vectorised)
+    lines.append(f"    _a{vi} = numpy.asarray(_a{vi})")
+    lines.append(f"    _n = _a{vi}.shape[0]")
+    return lines, "_n, "
+
+
+def _scalar_printer():
+    """sympy's plain-Python printer (``math.*``): scalar code for plain floats."""
+    from sympy.printing.pycode import PythonCodePrinter
+
+    return PythonCodePrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
 
 
 _TABLE_REF = None
@@ -222,9 +240,32 @@ def generate_kernel(name: str, const_syms: list, var_syms: list, outputs: list) 
     :func:`generate`).
     """
     import sympy as sp
-    from sympy.printing.pycode import PythonCodePrinter
 
-    printer = PythonCodePrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
+    printer = _scalar_printer()
+    flat, sizes, cexprs = _hoisted_outputs(const_syms, var_syms, outputs)
+    repl, reduced = sp.cse(flat, symbols=sp.numbered_symbols("_x")) if flat else ([], [])
+    # constants: their own CSE (they run once)
+    crepl, creduced = sp.cse(cexprs, symbols=sp.numbered_symbols("_c")) if cexprs else ([], [])
+    lines = [f"def {name}(p):"]
+    if const_syms:
+        lines.append("    " + ", ".join(f"_p{i}" for i in range(len(const_syms))) + ", = p")
+    lines += [f"    {sym} = {printer.doprint(e)}" for sym, e in crepl]
+    lines += [f"    _k{i} = float({printer.doprint(e)})" for i, e in enumerate(creduced)]
+    lines.append("    _array = numpy.array")
+    lines.append("    def kernel(v):")
+    if var_syms:
+        lines.append("        " + ", ".join(f"_v{j}" for j in range(len(var_syms))) + ", = v")
+    lines += [f"        {sym} = {printer.doprint(e)}" for sym, e in repl]
+    lines.append("        return (" + ", ".join(_kernel_returns(printer, reduced, sizes)) + ",)")
+    lines.append("    return kernel")
+    return "\n".join(lines) + "\n"
+
+
+def _hoisted_outputs(const_syms: list, var_syms: list, outputs: list):
+    """(flat expressions in ``_p``/``_v`` names with their parameter-only parts hoisted to ``_k`` symbols,
+    the size of each output, the hoisted constants' expressions, in ``_k`` order)."""
+    import sympy as sp
+
     pnames = {s: sp.Symbol(f"_p{i}") for i, s in enumerate(const_syms)}
     vnames = {s: sp.Symbol(f"_v{j}") for j, s in enumerate(var_syms)}
     pset = set(pnames.values())
@@ -244,35 +285,17 @@ def generate_kernel(name: str, const_syms: list, var_syms: list, outputs: list) 
         for e in out:
             e = sp.sympify(e).xreplace(pnames).xreplace(vnames)
             flat.append(_hoist_constants(e, pset, table, sp) if e.free_symbols else e)
-    repl, reduced = sp.cse(flat, symbols=sp.numbered_symbols("_x")) if flat else ([], [])
-    # constants: their own CSE (they run once)
-    crepl, creduced = sp.cse(cexprs, symbols=sp.numbered_symbols("_c")) if cexprs else ([], [])
-    used = set()
-    for _, e in repl:
-        used |= e.free_symbols
-    for e in reduced:
-        used |= e.free_symbols
-    lines = [f"def {name}(p):"]
-    if const_syms:
-        lines.append("    " + ", ".join(f"_p{i}" for i in range(len(const_syms))) + ", = p")
-    for sym, e in crepl:
-        lines.append(f"    {sym} = {printer.doprint(e)}")
-    for i, e in enumerate(creduced):
-        lines.append(f"    _k{i} = float({printer.doprint(e)})")
-    lines.append("    _array = numpy.array")
-    lines.append("    def kernel(v):")
-    if var_syms:
-        lines.append("        " + ", ".join(f"_v{j}" for j in range(len(var_syms))) + ", = v")
-    for sym, e in repl:
-        lines.append(f"        {sym} = {printer.doprint(e)}")
+    return flat, sizes, cexprs
+
+
+def _kernel_returns(printer, reduced: list, sizes: list) -> list[str]:
+    """The kernel's returned arrays: one ``_array([...], dtype=float)`` per output (numbers as float literals)."""
     outs, pos = [], 0
     for n in sizes:
         items = ", ".join(printer.doprint(e) if not e.is_Number else repr(float(e)) for e in reduced[pos:pos + n])
         outs.append(f"_array([{items}], dtype=float)" if n else "numpy.zeros(0)")
         pos += n
-    lines.append("        return (" + ", ".join(outs) + ",)")
-    lines.append("    return kernel")
-    return "\n".join(lines) + "\n"
+    return outs
 
 
 class GeneratedFunctions:

@@ -77,9 +77,27 @@ def solve(F, J, x0, *, names, eq_names, probe, pins: dict | None = None, tol: fl
     (default: their value in x0).  Returns (x, report); raises :class:`SteadyStateError`.
     """
     x = np.array(x0, dtype=float)
-    n = x.size
-    if n == 0:
+    if x.size == 0:
         return x, SteadyReport()
+    rows, cols, report = _square_system(F, J, x, probe, names, eq_names, pins)
+    if not rows:
+        return x, report
+    sq = _Restricted(F, J, x, np.array(rows, int), np.array(cols, int))
+    v = x[sq.ci].copy()
+    Jv = sq.J(v)
+    rs, cs = _scaled_rank_check(Jv, report, [names[j] for j in cols])
+    v, Fv, converged = _newton(sq, v, Jv, rs, cs, tol, maxiter, report, [names[j] for j in cols])
+    if not converged:
+        v = _hybr(sq, v, Fv, rs, report, [eq_names[i] for i in rows])
+    x[sq.ci] = v
+    return x, report
+
+
+def _square_system(F, J, x, probe, names, eq_names, pins):
+    """Stage 1 of :func:`solve`: drop the rows that vanish identically (residual and Jacobian row zero at
+    ``x`` and at ``probe``), pin the unknowns that then appear in no row (``x`` updated in place) and check
+    the rest is square.  Returns (kept rows, kept columns, the report naming what was dropped and pinned)."""
+    n = x.size
     F0, J0 = np.asarray(F(x), float), np.asarray(J(x), float)
     F1, J1 = np.asarray(F(probe), float), np.asarray(J(probe), float)
     dead = [i for i in range(F0.size) if F0[i] == 0 and F1[i] == 0 and not J0[i].any() and not J1[i].any()]
@@ -93,24 +111,32 @@ def solve(F, J, x0, *, names, eq_names, probe, pins: dict | None = None, tol: fl
         raise SteadyStateError(
             f"{len(rows)} equation(s) for {len(cols)} unknown(s) after dropping the identically vanishing "
             f"{', '.join(report.dropped) or 'none'} and pinning {', '.join(report.pinned) or 'none'}")
-    ri, ci = np.array(rows, int), np.array(cols, int)
-    if ri.size == 0:
-        return x, report
+    return rows, cols, report
 
-    def Fs(v):
-        y = x.copy()
-        y[ci] = v
-        return np.asarray(F(y), float)[ri]
 
-    def Js(v):
-        y = x.copy()
-        y[ci] = v
-        return np.asarray(J(y), float)[np.ix_(ri, ci)]
+class _Restricted:
+    """F and J on the square system: the kept unknowns ``ci`` vary, the pinned ones hold their value in ``x``;
+    the kept rows ``ri`` only."""
 
-    v = x[ci].copy()
-    Jv = Js(v)
+    def __init__(self, F, J, x, ri, ci):
+        self._F, self._J, self._x, self.ri, self.ci = F, J, x, ri, ci
+
+    def F(self, v):
+        y = self._x.copy()
+        y[self.ci] = v
+        return np.asarray(self._F(y), float)[self.ri]
+
+    def J(self, v):
+        y = self._x.copy()
+        y[self.ci] = v
+        return np.asarray(self._J(y), float)[np.ix_(self.ri, self.ci)]
+
+
+def _scaled_rank_check(Jv, report: SteadyReport, names) -> tuple[np.ndarray, np.ndarray]:
+    """Stage 2: the Ruiz scalings (rs, cs) of the square Jacobian at the start, which must be finite and of
+    full rank with a margin (``report.sv_ratio``); otherwise the unknowns involved are named."""
     if not np.all(np.isfinite(Jv)):
-        bad = sorted({names[cols[j]] for j in np.flatnonzero(~np.all(np.isfinite(Jv), axis=0))})[:5]
+        bad = sorted({names[j] for j in np.flatnonzero(~np.all(np.isfinite(Jv), axis=0))})[:5]
         raise SteadyStateError("the steady-state equations are not finite at the start point (values beyond the float "
                                f"range; unknowns affected: {', '.join(bad) or 'unknown'})")
     rs, cs = equilibrate(Jv)
@@ -118,8 +144,14 @@ def solve(F, J, x0, *, names, eq_names, probe, pins: dict | None = None, tol: fl
     report.sv_ratio = float(s[-1] / s[0]) if s[0] > 0 else 0.0
     if not report.sv_ratio > RANK_TOL:
         raise SteadyStateError(f"the steady-state equations are singular at the start point "
-                               f"(undetermined: {_null_names(rs, Jv, cs, [names[j] for j in cols])})")
-    Fv = Fs(v)
+                               f"(undetermined: {_null_names(rs, Jv, cs, names)})")
+    return rs, cs
+
+
+def _newton(sq: _Restricted, v, Jv, rs, cs, tol, maxiter, report: SteadyReport, names):
+    """Stage 3: Newton with a backtracking line search on the scaled residual.  Returns (v, F(v),
+    converged); not converged (a stalled line search, a non-finite step) leaves the last accepted iterate."""
+    Fv = sq.F(v)
     merit = np.linalg.norm(rs * Fv)
     for it in range(1, maxiter + 1):
         report.iterations = it
@@ -127,40 +159,48 @@ def solve(F, J, x0, *, names, eq_names, probe, pins: dict | None = None, tol: fl
             dv = cs * np.linalg.solve(rs[:, None] * Jv * cs[None, :], -(rs * Fv))
         except np.linalg.LinAlgError:
             raise SteadyStateError(f"singular Jacobian in the steady-state Newton (undetermined: "
-                                   f"{_null_names(rs, Jv, cs, [names[j] for j in cols])})") from None
+                                   f"{_null_names(rs, Jv, cs, names)})") from None
         if not np.all(np.isfinite(dv)):
             break
         if it > 1 and np.all(np.abs(dv) <= tol * np.maximum(np.abs(v), 1e-300) + 1e-300):
-            v = v + dv
-            x[ci] = v
-            return x, report
-        lam = 1.0
-        while True:
-            vn = v + lam * dv
-            Fn = Fs(vn)
-            mn = np.linalg.norm(rs * Fn)
-            if np.all(np.isfinite(Fn)) and (mn <= (1 - 1e-4 * lam) * merit or mn < 1e-300):
-                break
-            lam /= 2
-            if lam < 1e-8:
-                break
+            return v + dv, Fv, True
+        lam, vn, Fn, mn = _line_search(sq, v, dv, rs, merit)
         if lam < 1e-8:
-            break                                   # stalled: try the trust-region method below
+            break                                   # stalled: try the trust-region method
         v, Fv, merit = vn, Fn, mn
         if merit == 0:
-            x[ci] = v
-            return x, report
-        Jv = Js(v)
+            return v, Fv, True
+        Jv = sq.J(v)
+    return v, Fv, False
+
+
+def _line_search(sq: _Restricted, v, dv, rs, merit):
+    """Backtracking on ``v + λ·dv`` (λ halved from 1) until the scaled residual norm decreases
+    sufficiently (Armijo, 1e-4): (λ, the new point, its residual, its norm); λ < 1e-8 means stalled."""
+    lam = 1.0
+    while True:
+        vn = v + lam * dv
+        Fn = sq.F(vn)
+        mn = np.linalg.norm(rs * Fn)
+        if np.all(np.isfinite(Fn)) and (mn <= (1 - 1e-4 * lam) * merit or mn < 1e-300):
+            return lam, vn, Fn, mn
+        lam /= 2
+        if lam < 1e-8:
+            return lam, vn, Fn, mn
+
+
+def _hybr(sq: _Restricted, v, Fv, rs, report: SteadyReport, eq_names):
+    """Stage 4, the fallback: scipy's ``hybr`` (trust region, square systems) from the last Newton iterate
+    on the same scaled system; its failure names the largest residual of that iterate."""
     from scipy.optimize import root
 
-    sol = root(lambda vv: rs * Fs(vv), v, jac=lambda vv: rs[:, None] * Js(vv), method="hybr", options={"xtol": 1e-13})
-    Fsol = Fs(sol.x)
+    sol = root(lambda vv: rs * sq.F(vv), v, jac=lambda vv: rs[:, None] * sq.J(vv), method="hybr", options={"xtol": 1e-13})
+    Fsol = sq.F(sol.x)
     if sol.success and np.all(np.isfinite(Fsol)):
         report.method = "hybr"
-        x[ci] = sol.x
-        return x, report
+        return sol.x
     worst = int(np.argmax(np.abs(rs * Fv)))
-    raise SteadyStateError(f"Newton did not converge (largest residual: {eq_names[rows[worst]]})")
+    raise SteadyStateError(f"Newton did not converge (largest residual: {eq_names[worst]})")
 
 
 def _null_names(rs, Jv, cs, names) -> str:
