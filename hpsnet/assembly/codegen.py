@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .symbolic import nonzeros
+
 
 def generate(name: str, params: list, outputs: list, *, extra_args: tuple = (), complex_out: bool = False,
              vectorised: str | None = None, scalar: bool = False) -> str:
@@ -57,7 +59,11 @@ def _arg_symbols(params: list, extra_args: tuple) -> dict:
 
 def _nonzero_entries(outputs: list, argnames: dict):
     """(shapes, entries) of :func:`generate`'s outputs: per output ``(shape, stacked)``, and every non-zero
-    entry as ``(output index, layer, i, j, expr in the argument names)``, row-major per layer."""
+    entry as ``(output index, layer, i, j, expr in the argument names)``, row-major per layer.
+
+    Read from the matrices' sparse structure (:func:`nonzeros`): the cost is the number of non-zeros,
+    never rows × columns (the parameter derivatives of an n-DOF chain are n² × parameters entries,
+    almost all zero)."""
     import sympy as sp
 
     shapes, entries = [], []
@@ -67,11 +73,8 @@ def _nonzero_entries(outputs: list, argnames: dict):
         shape = (len(layers),) + tuple(layers[0].shape) if stacked else tuple(layers[0].shape)
         shapes.append((shape, stacked))
         for li, mat in enumerate(layers):
-            for i in range(mat.shape[0]):
-                for j in range(mat.shape[1]):
-                    e = mat[i, j]
-                    if e != 0:
-                        entries.append((oi, li, i, j, sp.sympify(e).xreplace(argnames)))
+            for (i, j), e in nonzeros(mat):
+                entries.append((oi, li, i, j, sp.sympify(e).xreplace(argnames)))
     return shapes, entries
 
 

@@ -38,6 +38,7 @@ import numpy as np
 
 from hpsnet.core import cache
 from .codegen import GeneratedFunctions
+from .symbolic import columns, derivative_matrix, nonzeros, rows
 from hpsnet.core.errors import ModelError
 
 
@@ -93,7 +94,7 @@ def assemble_network(model, col, prob, subsystem="coupled", exclude=(), eliminat
         T, unknowns, kinds, labels = _eliminate_singletons(T, unknowns, kinds, labels)
     params = [col.psym[n] for n in model.symbols]
     pset = set(params) | {col.s}
-    op_syms = sorted({x for e in T for x in e.free_symbols if x not in pset}, key=lambda x: x.name)
+    op_syms = sorted({x for _, e in nonzeros(T) for x in e.free_symbols if x not in pset}, key=lambda x: x.name)
     return NetworkSymbolic(unknowns, labels, T, col.s, params, op_syms, kinds)
 
 
@@ -151,10 +152,10 @@ class _Linearisation:
                 opsub[var] = _op(var)
                 opsub[sp.Symbol(var.name + "'")] = 0
         self.opsub = opsub
-        mech_index = {n: i for i, n in enumerate(mech)}
-        if Tm is not None:
-            Umat = sp.Matrix(U)
-            self.xphas = {col.node_syms[n][0]: (Tm[mech_index[n], :] * Umat)[0] for n in mech}
+        if Tm is not None:          # the row of T_m times U, by its non-zeros
+            Trows = rows(Tm)
+            self.xphas = {col.node_syms[n][0]: sp.Add(*[c * U[a] for a, c in Trows.get(i, {}).items()])
+                          for i, n in enumerate(mech)}
         else:
             self.xphas = {col.node_syms[n][0]: sp.Integer(0) for n in mech}
         self.xsyms = {}
@@ -247,26 +248,33 @@ def strip_frozen_op(e, opsub):
 
 
 def _eliminate_singletons(T, unknowns, kinds, labels):
-    import sympy as sp
+    """Remove every row with a single non-zero, numeric entry with that entry's column, and every column
+    with a single non-zero numeric entry with its row, until none is left (Laplace expansions: det changes
+    by a constant factor).  Read from the non-zeros by row and by column, never the dense grid."""
+    by_row, by_col = rows(T), columns(T)
+    live_r, live_c = set(range(T.shape[0])), set(range(T.shape[1]))
 
-    rows = list(range(T.shape[0]))
-    cols = list(range(T.shape[1]))
+    def single(line, live):
+        nz = [k for k in line if k in live]
+        return nz[0] if len(nz) == 1 and line[nz[0]].is_number and line[nz[0]] != 0 else None
+
     changed = True
     while changed:
         changed = False
-        for i in list(rows):
-            nz = [j for j in cols if T[i, j] != 0]
-            if len(nz) == 1 and T[i, nz[0]].is_number and T[i, nz[0]] != 0:
-                rows.remove(i)
-                cols.remove(nz[0])
+        for i in sorted(live_r):
+            j = single(by_row.get(i, {}), live_c)
+            if j is not None:
+                live_r.discard(i)
+                live_c.discard(j)
                 changed = True
-        for j in list(cols):
-            nz = [i for i in rows if T[i, j] != 0]
-            if len(nz) == 1 and T[nz[0], j].is_number and T[nz[0], j] != 0:
-                cols.remove(j)
-                rows.remove(nz[0])
+        for j in sorted(live_c):
+            i = single(by_col.get(j, {}), live_r)
+            if i is not None:
+                live_c.discard(j)
+                live_r.discard(i)
                 changed = True
-    return (T.extract(rows, cols), [unknowns[j] for j in cols], [kinds[j] for j in cols], [labels[i] for i in rows])
+    keep_r, keep_c = sorted(live_r), sorted(live_c)
+    return (T.extract(keep_r, keep_c), [unknowns[j] for j in keep_c], [kinds[j] for j in keep_c], [labels[i] for i in keep_r])
 
 
 # --------------------------------------------------------------------------- compiled
@@ -456,7 +464,7 @@ def compile_network(model, subsystem="coupled", steady=None, exclude=(), elimina
     else:
         cs = None          # every component is linear in its small-signal form: no operating point needed
     allq = ns.params + ns.op_syms
-    dTds = ns.T.diff(ns.s)
+    dTds = derivative_matrix(ns.T, ns.s)
     src = {
         "netT": generate("netT", allq, [ns.T], extra_args=(ns.s,), complex_out=True, vectorised="s"),
         "netdT": generate("netdT", allq, [dTds], extra_args=(ns.s,), complex_out=True, vectorised="s"),

@@ -42,7 +42,7 @@ from typing import Any
 from hpsnet.core.errors import ModelError
 from .flatten import flatten
 from hpsnet.model.model import Model
-from .symbolic import jacobian
+from .symbolic import columns, jacobian, nonzeros, rows
 
 
 @dataclass
@@ -272,7 +272,7 @@ def _row_reduce(model: Model, ns: _NodeSpace, cons: list, perm: list, explicit: 
 
     X = ns.X
     G = jacobian([e for (_, e) in cons], list(X))
-    if any(g.free_symbols & (set(X) | set(ns.V) | set(ns.A)) for g in G):
+    if any(g.free_symbols & (set(X) | set(ns.V) | set(ns.A)) for _, g in nonzeros(G)):
         raise model.error("nonlinear constraints are not supported in linear analysis")
     g0 = sp.Matrix([-e.xreplace({s: 0 for s in X}) for (_, e) in cons])
     aug = G[:, perm].row_join(g0)
@@ -288,18 +288,23 @@ def _row_reduce(model: Model, ns: _NodeSpace, cons: list, perm: list, explicit: 
 
 
 def _coordinate_map(n_all: int, free: list, perm: list, R, piv):
-    """(T, x_p) of x = T·u + x_p: a free node is its own coordinate, a pivot node follows from its row of R."""
+    """(T, x_p) of x = T·u + x_p: a free node is its own coordinate, a pivot node follows from its row of R
+    (read by its non-zeros)."""
     import sympy as sp
 
     T = sp.zeros(n_all, len(free))
     xp = sp.zeros(n_all, 1)
     for k, i in enumerate(free):
         T[i, k] = 1
+    if not piv:
+        return T, xp
+    col_of = {j: k for k, j in enumerate(free)}         # free node -> its column of T
+    Rrows = rows(R)
     for row, pcol in enumerate(piv):
         i = perm[pcol]
-        for k, j in enumerate(free):
-            coef = R[row, perm.index(j)]
-            if coef != 0:
+        for c, coef in Rrows.get(row, {}).items():
+            k = col_of.get(perm[c]) if c < len(perm) else None
+            if k is not None:
                 T[i, k] = -coef
         xp[i] = R[row, len(perm)]
     return T, xp
@@ -353,11 +358,11 @@ def _selection(n_free: int, m_sel: list):
 def _check_condensable(model: Model, red: _Reduction, Mu, Cu, Fu, Tn, names: list, cond_idx: list) -> None:
     """A massless coordinate may be condensed only when it carries stiffness alone: inertial coupling,
     damping, a load or friction (``Tn`` = the projected nonlinear flows) on it is an error naming the node."""
-    n_free = len(red.free)
+    m_rows, m_cols, c_rows = rows(Mu), columns(Mu), rows(Cu)
     for k in cond_idx:
-        if any(Mu[k, j] != 0 or Mu[j, k] != 0 for j in range(n_free)):
+        if m_rows.get(k) or m_cols.get(k):
             raise model.error(f"node {names[k]!r} has no inertia of its own but is coupled inertially", where=f"node {names[k]!r}")
-        if any(Cu[k, j] != 0 for j in range(n_free)):
+        if c_rows.get(k):
             raise model.error(
                 f"node {names[k]!r} (ports {_ports_text(model, names[k])}) has no inertia but carries damping; "
                 "hpsnet condenses massless nodes only when they carry stiffness alone -- add an Inertia/Mass there or remove the damper",
@@ -388,9 +393,8 @@ def _condense(model: Model, red: _Reduction, Mu, Cu, Ku, Fu, names: list, m_sel:
     Fm = Fu.extract(m_sel, [0])
     Ts = _selection(len(red.free), m_sel)
     cond = -Kss_inv * Ksm
-    for a, k in enumerate(s):
-        for b in range(len(m_sel)):
-            Ts[k, b] = cond[a, b]
+    for (a, b), e in nonzeros(cond):
+        Ts[s[a], b] = e
     Tfull = red.T * Ts
     return Mm, Cm, Kmm.applyfunc(sp.cancel), Fm, Tfull
 
@@ -409,25 +413,28 @@ def _node_substitution(ns: _NodeSpace, Tfull, red: _Reduction, u, ud, udd):
 
 
 def _contributions(ns: _NodeSpace, Tfull, sub: dict, u) -> dict[str, list]:
-    """{DOF: [(component, its projected flow expression)]}: each component's flows, in the DOFs."""
+    """{DOF: [(component, its projected flow expression)]}: each component's flows, in the DOFs,
+    projected with T_fullᵀ by the non-zeros of T_full's rows (a component touches a few nodes)."""
     import sympy as sp
 
     contributions: dict[str, list] = {nm.name: [] for nm in u}
-    per_comp: dict[str, Any] = {}
+    per_comp: dict[str, dict] = {}
     for i, n in enumerate(ns.mech):
         for cname, e, lin in ns.flows[n]:
-            vec = per_comp.setdefault(cname, sp.zeros(len(ns.mech), 1))
-            vec[i] += e
+            vec = per_comp.setdefault(cname, {})
+            vec[i] = vec.get(i, sp.Integer(0)) + e
+    Trows = rows(Tfull)
     for cname, vec in per_comp.items():
-        proj = Tfull.T * vec.xreplace(sub)
-        for a, nm in enumerate(u):
-            if proj[a] != 0:
-                contributions[nm.name].append((cname, proj[a]))
+        terms: dict[int, list] = {}
+        for i, e in vec.items():
+            ei = e.xreplace(sub)
+            for a, coef in Trows.get(i, {}).items():
+                terms.setdefault(a, []).append(coef * ei)
+        for a in sorted(terms):
+            pa = sp.Add(*terms[a])
+            if pa != 0:
+                contributions[u[a].name].append((cname, pa))
     return contributions
-
-
-def _ports_text(model: Model, nid: str) -> str:
-    return ", ".join(f"{c}.{p}" for c, p in model.nodes.get(nid, []))
 
 
 # --------------------------------------------------------------------------- configuration-dependent constraints

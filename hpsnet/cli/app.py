@@ -368,6 +368,8 @@ def _core_parser():
     p = add("bench", cmd_bench, "benchmarks (derivation, modal, generated code vs hand-written)", file=False)
     p.add_argument("--model", default=None, help="model to benchmark (default: bundled hps_typical)")
     p.add_argument("--repeat", type=int, default=5)
+    p.add_argument("--scaling", action="store_true", help="also measure how the cold derivation grows with the model "
+                   "(keys derive.chain_160_over_20 and derive.pipes_20_over_4; one to two minutes)")
     return ap, sub, add
 
 

@@ -11,6 +11,9 @@ absolute times are context.  Keys (``--json``):
 * ``matrices``: µs per evaluation of M, C, K -- generated code vs a hand-written
   numpy builder a plugin registers (``BENCHMARKS["matrices"]``, :mod:`hpsnet.core.plugins`; the
   steering layer's ``steering/baselines/hand_hps_typical.py``), when one fits the model.
+* ``derive`` with ``--scaling`` (opt-in: one to two minutes of cold runs): ``chain_160_over_20`` -- cold
+  ``hpsnet modal`` of a 160-DOF chain over a 20-DOF one -- and ``pipes_20_over_4`` -- cold ``hpsnet roots``
+  of 20 pipes in series over 4 -- with their times (:mod:`hpsnet.cli.bench_derive`).
 * ``study``: the study engine (:mod:`hpsnet.analysis.study.bench`, on the bundled hps_typical and
   hps_kinematic whatever ``--model`` says) -- ``modal_per_s`` (modal samples per second on one
   worker after compilation), ``speedup_2v1`` (a 16-sample rate_3 study on 2 local workers vs 1),
@@ -104,7 +107,7 @@ def run(args, progress=None) -> dict:
     else:
         res["matrices"] = {"generated_us": _best(gen, repeat, 2000) * 1e6, "hand_us": None}
 
-    for hook in _extra_benches():
+    for hook in _extra_benches(scaling=bool(getattr(args, "scaling", False))):
         hook(res, model, repeat, say)
 
     if not getattr(args, "json", False):
@@ -122,10 +125,12 @@ def run(args, progress=None) -> dict:
     return res
 
 
-def _extra_benches():
-    """Benchmarks contributed by other analyses (frequency domain, time domain)."""
+def _extra_benches(scaling: bool = False):
+    """Benchmarks contributed by other analyses (frequency domain, time domain; the derivation's growth
+    with ``--scaling``)."""
+    from .bench_derive import bench as bench_derive
     from .bench_roots import bench as bench_roots
     from .bench_time import bench as bench_time
     from hpsnet.analysis.study.bench import bench as bench_study
 
-    return [bench_roots, bench_time, bench_study]
+    return [bench_roots, bench_time, bench_study] + ([bench_derive] if scaling else [])

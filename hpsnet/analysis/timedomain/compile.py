@@ -29,6 +29,7 @@ import numpy as np
 
 from hpsnet.core import cache
 from hpsnet.assembly.codegen import GeneratedFunctions
+from hpsnet.assembly.symbolic import nonzeros
 from hpsnet.core.errors import ModelError
 from hpsnet.core.names import suggest
 from .derive import TimeSymbolic, derive, drop_delta
@@ -38,13 +39,13 @@ from .scenario import Scenario, read_scenario
 
 def _sparse_entries(rows_exprs, syms):
     """[(i, j, ∂row_i/∂sym_j)] of the structurally non-zero entries."""
-    import sympy as sp
+    from hpsnet.assembly.symbolic import derivative
 
     idx = {s: j for j, s in enumerate(syms)}
     out = []
     for i, e in enumerate(rows_exprs):
         for s in sorted(e.free_symbols & set(idx), key=lambda s: idx[s]):
-            d = sp.diff(e, s)
+            d = derivative(e, s)
             if d != 0:
                 out.append((i, idx[s], d))
     return out
@@ -142,7 +143,7 @@ def compile_time(model, sc: Scenario, ts: TimeSymbolic | None = None) -> Compile
     def pat(name, entries, shape):
         patterns[name] = (np.array([i for (i, _, _) in entries], dtype=np.int64), np.array([j for (_, j, _) in entries], dtype=np.int64), shape)
 
-    A_e = [(i, j, ts.A[i, j]) for i in range(ts.A.shape[0]) for j in range(ts.A.shape[1]) if ts.A[i, j] != 0]
+    A_e = [(i, j, e) for (i, j), e in nonzeros(ts.A)]           # row-major, from the sparse structure
     pat("A", A_e, (nd, nd))
     ystate = set(ts.y)
     a_state = any(e.free_symbols & ystate for (_, _, e) in A_e)

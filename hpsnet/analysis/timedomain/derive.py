@@ -110,7 +110,8 @@ def derive(model, sc: Scenario) -> TimeSymbolic:
     pins, live = _pins(rows, n_mech_rows, der_of, set(fl.psym.values()) | {fl.t}, fl.t)
     unknowns = [u for u in unknowns if u not in pins]
     dset = {der_of[u] for u in unknowns}
-    diff_states = [u for u in unknowns if any(der_of[u] in rows[i].free_symbols for i in live)]
+    live_syms = set().union(*(rows[i].free_symbols for i in live))
+    diff_states = [u for u in unknowns if der_of[u] in live_syms]
     alg = [u for u in unknowns if u not in set(diff_states)]
     a_set = set(mc.a_syms)
     drow = [i for i in live if rows[i].free_symbols & (dset | a_set)]
@@ -290,11 +291,16 @@ def _explicit_outputs(rows: list, alg: list, drow: list, arow: list):
 
     outputs_only = {}
     order = []
+    occurs: dict = {}                         # unknown -> the rows it appears in (rows do not change here)
+    for i in drow + arow:
+        for x in rows[i].free_symbols:
+            occurs.setdefault(x, []).append(i)
+    live = set(drow + arow)
     changed = True
     while changed:
         changed = False
         for z in list(alg):
-            where_ = [i for i in drow + arow if z in rows[i].free_symbols]
+            where_ = [i for i in occurs.get(z, []) if i in live]
             if len(where_) != 1 or where_[0] not in arow:
                 continue
             i = where_[0]
@@ -305,6 +311,7 @@ def _explicit_outputs(rows: list, alg: list, drow: list, arow: list):
             order.append(z)
             alg.remove(z)
             arow.remove(i)
+            live.discard(i)
             changed = True
     return outputs_only, order
 
@@ -322,12 +329,13 @@ def _mass_form(model, t, rows, row_names, drow, dsyms, mc: _MechCoords, diff_sta
     """(A, b, drow) of the rows with a derivative, A·ẏ_d + b = 0: A = ∂rows/∂ẏ_d (rows ordered so that a
     permuted diagonal A becomes diagonal), b = rows at ẏ_d = 0.  A may depend on parameters only, or, in its
     DOF block, on the DOF displacements (a configuration-dependent inertia); b must be free of derivatives."""
-    from hpsnet.assembly.symbolic import jacobian
+    from hpsnet.assembly.symbolic import jacobian, nonzeros, rows as by_row
 
     Erows = [rows[i] for i in drow]
     A = jacobian(Erows, dsyms)
     # order the rows so that a (permuted) diagonal A becomes diagonal: row k holds the derivative of state k
-    nz = [[j for j in range(A.shape[1]) if A[i, j] != 0] for i in range(A.shape[0])]
+    Arows = by_row(A)
+    nz = [sorted(Arows.get(i, {})) for i in range(A.shape[0])]
     if all(len(c) == 1 for c in nz) and sorted(c[0] for c in nz) == list(range(len(nz))):
         perm = sorted(range(len(nz)), key=lambda i: nz[i][0])
         Erows = [Erows[i] for i in perm]
@@ -338,13 +346,12 @@ def _mass_form(model, t, rows, row_names, drow, dsyms, mc: _MechCoords, diff_sta
     states = set(mc.u_syms) | set(mc.w_syms) | set(diff_states) | set(alg) | {t}
     mech_states = set(mc.u_syms)
     n_w = len(mc.w_syms)
-    for i, e in enumerate(A.tolist()):
-        for j, aij in enumerate(e):
-            dep = aij.free_symbols & states
-            # a configuration-dependent inertia (rows and columns of the DOF accelerations, depending on the
-            # displacements u only) is solved per call: A(y)·ẏ = −b (Problem)
-            if dep and not (dep <= mech_states and i < n_w and j < n_w):
-                raise model.error("a mass, capacitance or inductance depends on the state or on time: not supported by the time-domain solver")
+    for (i, j), aij in nonzeros(A):
+        dep = aij.free_symbols & states
+        # a configuration-dependent inertia (rows and columns of the DOF accelerations, depending on the
+        # displacements u only) is solved per call: A(y)·ẏ = −b (Problem)
+        if dep and not (dep <= mech_states and i < n_w and j < n_w):
+            raise model.error("a mass, capacitance or inductance depends on the state or on time: not supported by the time-domain solver")
     for i, e in enumerate(b):
         if e.free_symbols & dsym_set:
             raise model.error(f"{row_names[drow[i]]}: the equation is not linear in the time derivatives")
