@@ -437,6 +437,10 @@ def _contributions(ns: _NodeSpace, Tfull, sub: dict, u) -> dict[str, list]:
     return contributions
 
 
+def _ports_text(model: Model, nid: str) -> str:
+    return ", ".join(f"{c}.{p}" for c, p in model.nodes.get(nid, []))
+
+
 # --------------------------------------------------------------------------- configuration-dependent constraints
 def _is_nonlinear(e, X) -> bool:
     """True when the constraint expression ``e`` is nonlinear in the node potentials ``X``."""
