@@ -183,3 +183,32 @@ def test_pipes_in_series_have_the_roots_of_one_long_pipe(tmp_path):
         found.append(np.sort_complex(find_roots(prov.T, prov.dT, window).roots))
     assert found[0].size == found[1].size >= 2
     np.testing.assert_allclose(found[0], found[1], rtol=1e-9)
+
+
+def test_bench_scaling_hook_reports_the_ratios(monkeypatch):
+    """``hpsnet bench --scaling`` wiring: the parser takes the flag, the hook files the figures under
+    ``derive`` with a table row each (the cold runs themselves are the benchmark's, not a test's)."""
+    from hpsnet.cli import bench, bench_derive
+    from hpsnet.cli.app import build_parser
+
+    args = build_parser().parse_args(["bench", "--scaling", "--json"])
+    assert args.scaling is True and build_parser().parse_args(["bench"]).scaling is False
+    assert bench_derive.bench in bench._extra_benches(scaling=True)
+    assert bench_derive.bench not in bench._extra_benches(scaling=False)
+    fake = {"chain_20_s": 2.0, "chain_160_s": 5.0, "chain_160_over_20": 2.5, "pipes_4_s": 3.0, "pipes_20_s": 6.0,
+            "pipes_20_over_4": 2.0}
+    monkeypatch.setattr(bench_derive, "scaling", lambda say: dict(fake))
+    res = {"derive": {"cold_s": 1.0}}
+    bench_derive.bench(res, None, 1, lambda m: None)
+    assert res["derive"]["chain_160_over_20"] == 2.5 and res["derive"]["cold_s"] == 1.0
+    assert any("2.50" in row[1] for row in res["_rows"])
+
+
+def test_generated_models_are_valid(tmp_path):
+    """The bench's layouts are ordinary model files: N DOFs for a chain, N pipes between pump and tank."""
+    from hpsnet.model.model import load
+
+    (tmp_path / "c.toml").write_text(chain_model(7))
+    (tmp_path / "p.toml").write_text(pipes_model(3))
+    assert len(load(tmp_path / "c.toml").components) == 15
+    assert [c for c in load(tmp_path / "p.toml").components if c.startswith("pipe")] == ["pipe1", "pipe2", "pipe3"]
