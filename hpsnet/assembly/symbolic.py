@@ -57,6 +57,20 @@ def _derivative(e, s, sp):
     return sp.diff(e, s)
 
 
+def project(T, vec) -> list:
+    """Tᵀ·vec as a list, built as sympy's sparse product builds it -- entry a is the ``Add`` of the products
+    T[k, a]·vec[k] over the non-zeros of column a of T -- without converting to and from its matrix domain
+    (one product of a 160-DOF chain's node balances took ~2 s that way)."""
+    import sympy as sp
+
+    by_col = columns(T)
+    out = []
+    for a in range(T.shape[1]):
+        terms = [c * vec[k] for k, c in by_col.get(a, {}).items() if vec[k] != 0]
+        out.append(sp.Add(*terms) if terms else sp.S.Zero)
+    return out
+
+
 def derivative_matrix(mat, s):
     """∂mat/∂s entry by entry (``Matrix.diff(s)``), over the non-zero entries that contain s."""
     import sympy as sp

@@ -233,6 +233,8 @@ def _balance_rows(model, fl, eqs: _Gathered, mc: _MechCoords, mech, hyd):
     residuals, each in the DOF coordinates.  A condensed massless node must carry no hydraulic force."""
     import sympy as sp
 
+    from hpsnet.assembly.symbolic import project
+
     hyd_x = {fl.node_syms[n][0] for n in hyd}
     var_set = set(eqs.variables)
     R_rows = []
@@ -241,8 +243,7 @@ def _balance_rows(model, fl, eqs: _Gathered, mc: _MechCoords, mech, hyd):
         for cn in mc.sysm.condensed:
             if mech_balance[cn].free_symbols & (hyd_x | var_set):
                 raise model.error(f"node {cn!r} has no inertia but carries a hydraulic force; add an Inertia/Mass there", where=f"node {cn!r}")
-        R = mc.Tfull.T * sp.Matrix([mech_balance[n] for n in mech])
-        R_rows = [R[i] for i in range(R.shape[0])]
+        R_rows = project(mc.Tfull, [mech_balance[n] for n in mech])
     H_rows = [sum((e for (_, e) in eqs.flows[n]), sp.Integer(0)).xreplace(mc.sub) for n in hyd]
     C_rows = [r.xreplace(mc.sub) for (_, r) in eqs.residuals]
     row_names = [f"DOF {d!r}: force balance" for d in mc.dofs] + [f"node {n!r}: flow balance" for n in hyd] + \
